@@ -1,0 +1,1 @@
+"""Simulated sensors sampled on the simulation clock (see ``exosim.sensors.base``)."""
