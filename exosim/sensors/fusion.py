@@ -22,9 +22,10 @@ omega^2 r toward the axis), so ``R`` grows with the rotation rate; tangential ac
 alternate in sign and average out under the long time constant that ``tilt_sd`` sets.
 Gating on ``|a|`` as well was tried and rejected: with a site off the axis ``|a|`` differs
 between the two turning points, so the weights stop being symmetric and the angle biases
-(by 1-2 deg on the +-30 deg, 1 Hz pendulum); only gross deviations are rejected. The same filter as ``filterpy.kalman.KalmanFilter`` with these
-matrices (tests check that), written out in scalars because it runs 300 times per simulated
-second.
+(by 1-2 deg on the +-30 deg, 1 Hz pendulum); only gross deviations are rejected.
+
+The same filter as ``filterpy.kalman.KalmanFilter`` with these matrices (tests check that),
+written out in scalars because it runs 300 times per simulated second.
 """
 
 from __future__ import annotations
