@@ -182,6 +182,12 @@ TERRAIN_GEOM_PREFIX = "terrain_"
 HUMAN_GEOM_GROUP = 2  # the person's geoms (hidden from the chest camera)
 EXO_GEOM_GROUP = 3  # the exo's geoms (hidden from the chest camera)
 TERRAIN_GEOM_GROUP = 0
+# Collision bits (MuJoCo contype/conaffinity). Terrain geoms keep MuJoCo's defaults
+# (contype 1, conaffinity 1). The person's foot contacts are contype FOOT_CONTYPE with
+# conaffinity TERRAIN_CONTYPE: they touch the terrain but not each other; every other human
+# and exo geom has contype 0 / conaffinity 0 (visual only).
+TERRAIN_CONTYPE = 1
+FOOT_CONTYPE = 2
 
 
 def thigh_angle(hip: np.ndarray, knee: np.ndarray) -> float:
