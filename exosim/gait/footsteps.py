@@ -1,0 +1,450 @@
+"""Footstep planning: where and when each foot lands on a route, from quiet standing to the end.
+
+World frame as in :mod:`exosim.conventions`: x along the route, y to the person's left, z up.
+A footstep is described by its *reference point*: the point of the sole straight below the
+ankle joint when the foot is flat on the surface. Heel, ball (metatarsal heads) and toe tip
+lie along the sole at fixed distances from it (:class:`LegGeometry`).
+
+Rules (human gait facts from ``shared/reference/gait.md``):
+
+- Level ground and ramps: step length and cadence from the subject's speed (stride frequency
+  ``f = 0.455 + 0.38 v`` Hz through 0.74 Hz at 0.75 m/s and 0.93 Hz at 1.25 m/s), ramps a bit
+  slower uphill and at a higher cadence downhill (about 0.92 / 0.99 Hz near 9 deg).
+- Stairs: step-over-step, exactly one foot per tread, stride time ``2 tread / stair_speed``
+  clipped to 1.1-1.4 s. On ascent the ball sits well on the tread and the toe keeps clear of
+  the next riser (the heel may overhang the nosing by at least 3 cm where the tread is short);
+  on descent the heel is set against the riser behind and the toe may overhang the nosing.
+- No contact point (heel, ball, toe) within ``EDGE_MARGIN_M`` of a stair edge or ramp end;
+  before an anchor (a stair tread) or an edge, the last 2-3 steps are stretched or shortened
+  evenly so the foot lands where it may.
+- Stride-to-stride variability: step times and lengths jitter by ``GaitStyle.variability``
+  (coefficient of variation), drawn from the caller's ``rng``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from exosim.conventions import SIDES, Side, side_sign
+from exosim.errors import TerrainError
+from exosim.subjects import Subject
+
+EDGE_MARGIN_M = 0.035  # keep every contact point this far from an edge (>= 3 cm asked)
+START_X_M = -1.0  # the person stands here (pelvis above the feet' reference points)
+STAND_S = 0.8  # quiet standing before the first step, s
+END_STAND_S = 1.0  # quiet standing after the last step, s
+END_MARGIN_M = 0.4  # the leading foot stops this far before the end of the route
+
+# Fraction of the stride (from foot contact) at which toe off and maximum hip extension
+# happen, per terrain (Bovi 2011 for LW/SA/SD; ramps interpolated from the literature).
+DUTY = {"LW": 0.61, "SA": 0.67, "SD": 0.68, "RA": 0.62, "RD": 0.62}
+MHE_FRACTION = {"LW": 0.52, "SA": 0.63, "SD": 0.36, "RA": 0.57, "RD": 0.53}
+
+
+@dataclass(frozen=True)
+class LegGeometry:
+    """Leg and foot dimensions, m (de Leva 1996 fractions of height; see gait.md).
+
+    The foot frame has its origin at the ankle joint; the sole is ``ankle_height`` below it.
+    Heel, ball and toe are at ``-heel_back``, ``+ball_fwd`` and ``+toe_fwd`` along the sole.
+    ``hip_width`` is the distance between the two hip joint centres.
+    """
+
+    thigh: float
+    shank: float
+    foot_length: float
+    ankle_height: float
+    heel_back: float
+    ball_fwd: float
+    toe_fwd: float
+    hip_width: float
+    step_width: float
+
+    @staticmethod
+    def from_height(height_m: float) -> LegGeometry:
+        """Geometry of a person ``height_m`` tall (thigh 0.245 h, shank 0.246 h, foot 0.152 h)."""
+        h = float(height_m)
+        foot = 0.152 * h
+        heel = 0.23 * foot  # ankle joint about a quarter of the foot ahead of the heel
+        return LegGeometry(
+            thigh=0.245 * h,
+            shank=0.246 * h,
+            foot_length=foot,
+            ankle_height=0.039 * h,
+            heel_back=heel,
+            ball_fwd=0.73 * foot - heel,  # metatarsal heads at 73 % of the foot length
+            toe_fwd=foot - heel,
+            hip_width=0.095 * h,
+            step_width=0.07 * h,
+        )
+
+    @property
+    def leg_length(self) -> float:
+        """Hip joint to ankle joint with the knee straight, m."""
+        return self.thigh + self.shank
+
+    @property
+    def standing_hip_height(self) -> float:
+        """Hip joint height above the sole when standing (knee at 2 deg), m."""
+        k = math.radians(2.0)
+        d = math.sqrt(self.thigh**2 + self.shank**2 + 2 * self.thigh * self.shank * math.cos(k))
+        return d + self.ankle_height
+
+
+@dataclass(frozen=True)
+class Footstep:
+    """One foot placement. Positions m (world), times s, pitch rad (+ = toes up).
+
+    ``x, y, z``: the reference point (sole below the ankle) on the surface. ``pitch`` is the
+    surface incline under the foot. ``t_contact`` is heel contact on level/ramps and forefoot
+    contact on stairs; ``t_toe_off`` is ``inf`` for the final stance. ``label`` is the terrain
+    of the stride that lands here; ``transition`` is true when it differs from the label of
+    the previous footstep of either foot. ``standing`` marks the two feet of quiet standing
+    at the start (their ``t_contact`` is 0).
+    """
+
+    index: int
+    side: Side
+    t_contact: float
+    t_toe_off: float
+    x: float
+    y: float
+    z: float
+    pitch: float
+    label: str
+    transition: bool = False
+    standing: bool = False
+    t_mhe: float = math.nan  # planned maximum hip extension of this leg during this stance
+
+
+@dataclass(frozen=True)
+class GaitEvent:
+    """A gait event of one leg: ``kind`` in {"HS", "TO", "MHE"}, time s, footstep index."""
+
+    t: float
+    side: Side
+    kind: str
+    footstep: int
+
+
+@dataclass(frozen=True)
+class FootstepPlan:
+    """The whole walk: footsteps in time order (sides alternate), events, geometry, timing."""
+
+    footsteps: tuple[Footstep, ...]
+    events: tuple[GaitEvent, ...]
+    geometry: LegGeometry
+    t_end: float
+    stair_edges: tuple[tuple[float, float], ...] = field(default=())  # (x, z of the nosing)
+    ramp_ends: tuple[float, ...] = field(default=())
+
+    def of_side(self, side: str) -> list[Footstep]:
+        side_sign(side)
+        return [f for f in self.footsteps if f.side == side]
+
+    def events_of(self, side: str, kind: str) -> np.ndarray:
+        """Times, s, of the events ``kind`` of leg ``side`` in order."""
+        return np.array([e.t for e in self.events if e.side == side and e.kind == kind])
+
+
+# --- route queries ----------------------------------------------------------------------------
+def _call(obj, name):
+    v = getattr(obj, name)
+    return v() if callable(v) else v
+
+
+def route_segments(route) -> list[tuple[float, float, str, object]]:
+    """``route.segment_bounds`` as a list of ``(x0, x1, label, segment)``."""
+    return [tuple(s) for s in _call(route, "segment_bounds")]
+
+
+def stair_flights(route) -> list[tuple[str, list[tuple[float, float]]]]:
+    """Per stair segment: (label, treads as ``(x_back, x_front)``), m, in route order.
+
+    Tread i of a flight spans ``[x0 + i tread, x0 + (i + 1) tread]`` (the last one flush with
+    what follows; see :class:`exosim.terrain.segments.StairsUp`).
+    """
+    out = []
+    for x0, _x1, label, seg in route_segments(route):
+        if label in ("SA", "SD"):
+            g = float(seg.tread)
+            out.append((label, [(x0 + i * g, x0 + (i + 1) * g) for i in range(int(seg.steps))]))
+    return out
+
+
+def edge_positions(route) -> tuple[np.ndarray, np.ndarray]:
+    """(stair edges ``[x, z]`` (K, 2), ramp ends ``[x, z]`` (2R, 2)) of the route, m."""
+    return (
+        np.asarray(_call(route, "stair_edges"), float).reshape(-1, 2),
+        np.asarray(_call(route, "ramp_ends"), float).reshape(-1, 2),
+    )
+
+
+def surface_pitch(route, x: float, label: str) -> float:
+    """Surface incline at x, rad, + = rising along +x (0 on level ground and treads)."""
+    if label not in ("RA", "RD"):
+        return 0.0
+    dz = route.height_at(x + 0.01) - route.height_at(x - 0.01)
+    return math.atan2(dz, 0.02)
+
+
+# --- nominal gait parameters -------------------------------------------------------------------
+def stride_frequency_hz(speed_mps: float) -> float:
+    """Level-walking stride frequency, Hz, through 0.74 Hz at 0.75 m/s and 0.93 at 1.25."""
+    return 0.455 + 0.38 * speed_mps
+
+
+def nominal_step(
+    subject: Subject, label: str, incline_deg: float = 0.0, tread_m: float = 0.28
+) -> tuple[float, float]:
+    """(step length m, step time s) on terrain ``label`` (ramps: |incline| in deg)."""
+    st = subject.style
+    v = st.level_speed_mps
+    f = stride_frequency_hz(v)
+    if label == "LW":
+        pass
+    elif label == "RA":
+        v *= 1.0 - 0.012 * abs(incline_deg)  # ~11 % slower at 9 deg
+        f *= 1.0 - 0.0012 * abs(incline_deg)  # ~0.92 Hz at 9 deg
+    elif label == "RD":
+        v *= 1.0 - 0.004 * abs(incline_deg)
+        f *= 1.0 + 0.0075 * abs(incline_deg)  # ~0.99 Hz at 9 deg
+    elif label in ("SA", "SD"):
+        stride_t = float(np.clip(2.0 * tread_m / st.stair_speed_mps, 1.1, 1.4))
+        return tread_m, 0.5 * stride_t
+    else:
+        raise TerrainError(f"unknown terrain label {label!r}; expected LW, SA, SD, RA, RD")
+    step_t = 0.5 / f
+    return v * step_t * st.step_length_scale, step_t
+
+
+# --- foot placement on a tread ----------------------------------------------------------------
+def place_on_tread(
+    geo: LegGeometry, x_back: float, x_front: float, ascent: bool, margin: float = EDGE_MARGIN_M
+) -> float:
+    """Reference-point x of a foot on the tread ``[x_back, x_front]`` (walking +x), m.
+
+    Ascent: a riser rises at ``x_front``; toe at least ``margin`` from it, ball at least
+    ``margin`` behind... ahead of the nosing at ``x_back``; the heel either on the tread or
+    overhanging the nosing by at least ``margin``; preferred toe 5 cm from the riser.
+    Descent: a riser rises behind at ``x_back``; heel at least ``margin`` from it, ball at
+    least ``margin`` before the nosing at ``x_front``; the toe either on the tread or
+    overhanging by at least ``margin``; preferred heel 4 cm from the riser.
+    Chooses the admissible position closest to the preferred one (the least violation of the
+    rules if none is admissible). Raises TerrainError if the tread is too short for the ball.
+    """
+    if x_front - x_back < 2 * margin + 0.02:
+        raise TerrainError(f"tread {x_front - x_back:.3f} m is too short to stand on")
+    cands = np.arange(x_back - geo.toe_fwd, x_front + geo.heel_back, 0.001)
+    heel, ball, toe = cands - geo.heel_back, cands + geo.ball_fwd, cands + geo.toe_fwd
+    viol = np.maximum(0, x_back + margin - ball) + np.maximum(0, ball - (x_front - margin))
+    if ascent:
+        viol += np.maximum(0, toe - (x_front - margin))
+        viol += np.maximum(0, margin - np.abs(heel - x_back))
+        pref = x_front - 0.05 - geo.toe_fwd
+    else:
+        viol += np.maximum(0, x_back + margin - heel)
+        viol += np.maximum(0, margin - np.abs(toe - x_front))
+        pref = x_back + 0.04 + geo.heel_back
+    cost = viol * 1e3 + np.abs(cands - pref)
+    return float(cands[int(np.argmin(cost))])
+
+
+def forbidden_intervals(geo: LegGeometry, edge_xs: list[float], margin: float) -> list:
+    """Reference-point x intervals (lo, hi) in which the foot would touch within ``margin``
+    of one of ``edge_xs``, merged and sorted."""
+    return _merge([(x - geo.toe_fwd - margin, x + geo.heel_back + margin) for x in edge_xs])
+
+
+def _merge(intervals) -> list:
+    iv = sorted(intervals)
+    merged: list[list[float]] = []
+    for lo, hi in iv:
+        if merged and lo <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], hi)
+        else:
+            merged.append([lo, hi])
+    return [tuple(m) for m in merged]
+
+
+# --- the planner ---------------------------------------------------------------------------
+def _choose_step(x, anchor, L, zones, cap):
+    """Next step length from reference x towards the fixed foothold ``anchor``, m.
+
+    Minimises the squared relative deviation from ``L`` of this step plus the evenly spread
+    remaining steps to the anchor, with every foothold outside the forbidden ``zones``. Far
+    from the anchor this is the nominal step; the last few steps absorb the remainder.
+    """
+    D = anchor - x
+    if D <= 1e-9:
+        return 0.0
+    kmax = max(1, int(D / (0.55 * L)) + 1)
+    grid = np.arange(0.55 * L, min(cap, 1.4 * L, D) + 1e-9, 0.004)
+    grid = np.concatenate(
+        [grid, [D / k for k in range(1, kmax + 1) if 0.5 * L <= D / k <= 1.45 * L]]
+    )
+    best, best_cost = None, math.inf
+    for s in grid:
+        if s > D + 1e-9:
+            continue
+        xn = x + s
+        if any(lo < xn < hi for lo, hi in zones) and abs(xn - anchor) > 1e-9:
+            continue
+        rest = D - s
+        cost = (s / L - 1.0) ** 2
+        if rest > 1e-6:
+            fut = math.inf
+            for k in range(max(1, int(rest / (1.45 * L))), int(rest / (0.5 * L)) + 2):
+                sk = rest / k
+                c = k * (sk / L - 1.0) ** 2
+                pos = x + s + sk * np.arange(1, k)
+                if any(((pos > lo) & (pos < hi)).any() for lo, hi in zones):
+                    c += 0.5  # a later foothold would hit an edge: allowed only if unavoidable
+                fut = min(fut, c)
+            # only the next few steps weigh: far-away remainders are absorbed later anyway
+            cost += fut / max(1.0, (rest / L) / 3.0) ** 2
+        if cost < best_cost:
+            best, best_cost = float(s), cost
+    if best is None:
+        raise TerrainError(f"no admissible footstep from x={x:.3f} m towards {anchor:.3f} m")
+    return best
+
+
+def plan_footsteps(route, subject: Subject, rng: np.random.Generator) -> FootstepPlan:
+    """Plan every footstep of ``subject`` walking ``route`` from quiet standing at x=-1 m.
+
+    ``route`` needs ``height_at(x)``, ``label_at(x)`` and ``segment_bounds`` (see
+    :mod:`exosim.terrain`). The right foot moves first. Same ``rng`` state, same plan.
+    """
+    geo = LegGeometry.from_height(subject.height_m)
+    var = float(subject.style.variability)
+    segs = route_segments(route)
+    if not segs:
+        raise TerrainError("route has no segments")
+    x_route_end = float(segs[-1][1])
+    edges, ramp_ends = edge_positions(route)
+    edge_xs = [float(e) for e in edges[:, 0]] + [float(e) for e in ramp_ends[:, 0]]
+    zones = forbidden_intervals(geo, edge_xs, EDGE_MARGIN_M)
+
+    # Fixed footholds: one per tread, in order, then the stop position. A free step after a
+    # flight must leave its last tread entirely (heel beyond the tread's far end).
+    anchors: list[tuple[float, float]] = []  # (x_ref, tread length)
+    for label, treads in stair_flights(route):
+        for a, b in treads:
+            anchors.append((place_on_tread(geo, a, b, ascent=label == "SA"), b - a))
+        a, b = treads[-1]
+        zones.append((a - geo.toe_fwd - EDGE_MARGIN_M, b + geo.heel_back + 0.005))
+    zones = _merge(zones)
+    x_stop = x_route_end - END_MARGIN_M
+    for lo, hi in zones:
+        if lo < x_stop < hi:
+            x_stop = lo - 0.01
+    anchors.append((x_stop, 0.0))
+
+    def terrain_at(x):
+        lab = route.label_at(float(x))
+        pitch = surface_pitch(route, float(x), lab)
+        return lab, pitch
+
+    L_lw, T_lw = nominal_step(subject, "LW")
+    xs: list[float] = []
+    x, prev = START_X_M, 0.6 * L_lw / 1.3  # first step about 0.6 L
+    for ax, tread in anchors:
+        while ax - x > 1e-9:
+            lab, pitch = terrain_at(min(x + 0.5 * L_lw, ax))
+            if lab in ("SA", "SD") and tread > 0:
+                L = tread
+            else:
+                L = nominal_step(subject, lab, math.degrees(abs(pitch)))[0]
+            L *= 1.0 + 0.5 * var * float(np.clip(rng.standard_normal(), -2.5, 2.5))
+            cap = max(prev + 0.3 * L_lw, 0.6 * L)
+            s = _choose_step(x, ax, L, zones, cap)
+            x += s
+            if abs(x - ax) < 1e-6:
+                x = ax
+            xs.append(x)
+            prev = s
+    xs.append(xs[-1])  # the trailing foot comes alongside
+
+    # Times: each step takes the mean of the nominal step times of the two terrains it joins.
+    n = len(xs)
+    labels, pitches = zip(*(terrain_at(v) for v in xs), strict=True)
+    tread_of = {round(ax, 6): tr for ax, tr in anchors if tr > 0}
+
+    def step_time(i):
+        lab = labels[i]
+        tr = tread_of.get(round(xs[i], 6), 0.28)
+        return nominal_step(subject, lab, math.degrees(abs(pitches[i])), tr)[1]
+
+    jitter = np.clip(rng.standard_normal(n), -2.5, 2.5) * var
+    times = []
+    t = STAND_S
+    for i in range(n):
+        base = step_time(i) if i == 0 else 0.5 * (step_time(i) + step_time(i - 1))
+        if i == 0:
+            base *= 0.85  # gait initiation: a short first swing
+        if i == n - 1:
+            base *= 0.9
+        t += base * (1.0 + jitter[i])
+        times.append(t)
+
+    # Assemble: the two standing feet (right moves first), then the moving steps.
+    w = geo.step_width / 2
+    ys = np.clip(rng.standard_normal(n), -2.5, 2.5) * 0.2 * var * geo.step_width
+    z0 = float(route.height_at(START_X_M))
+    raw = [
+        ("right", 0.0, START_X_M, -w, z0, 0.0, "LW", True),
+        ("left", 0.0, START_X_M, w, z0, 0.0, "LW", True),
+    ]
+    for i in range(n):
+        side = SIDES[1] if i % 2 == 0 else SIDES[0]
+        raw.append(
+            (
+                side,
+                times[i],
+                xs[i],
+                side_sign(side) * w + ys[i],
+                float(route.height_at(xs[i])),
+                pitches[i],
+                labels[i],
+                False,
+            )
+        )
+    tc = [r[1] for r in raw]
+    N = len(raw)
+    steps: list[Footstep] = []
+    events: list[GaitEvent] = []
+    for i, (side, t_c, xr, yr, zr, pr, lab, standing) in enumerate(raw):
+        if i + 2 < N:
+            if standing:
+                t_to = STAND_S if i == 0 else tc[2] + 0.12
+            else:
+                t_to = t_c + DUTY[lab] * (tc[i + 2] - t_c)
+            lo = tc[i + 1] + 0.06 if i + 1 < N else t_c
+            t_to = float(np.clip(t_to, lo, tc[i + 2] - 0.3))
+        else:
+            t_to = math.inf
+        t_mhe = math.nan
+        if not standing and math.isfinite(t_to):
+            t_mhe = min(t_c + MHE_FRACTION[lab] * (tc[i + 2] - t_c), t_to - 0.02)
+        prev_labels = [raw[j][6] for j in (i - 1, i - 2) if j >= 2]
+        trans = any(pl != lab for pl in prev_labels)
+        steps.append(Footstep(i, side, t_c, t_to, xr, yr, zr, pr, lab, trans, standing, t_mhe))
+        if not standing:
+            events.append(GaitEvent(t_c, side, "HS", i))
+        if math.isfinite(t_to):
+            events.append(GaitEvent(t_to, side, "TO", i))
+        if math.isfinite(t_mhe):
+            events.append(GaitEvent(t_mhe, side, "MHE", i))
+    events.sort(key=lambda e: (e.t, e.side))
+    return FootstepPlan(
+        footsteps=tuple(steps),
+        events=tuple(events),
+        geometry=geo,
+        t_end=float(times[-1] + END_STAND_S),
+        stair_edges=tuple((float(e[0]), float(e[1])) for e in edges),
+        ramp_ends=tuple(float(e) for e in ramp_ends[:, 0]),
+    )
