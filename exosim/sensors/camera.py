@@ -1,0 +1,258 @@
+"""Chest depth camera like an Intel RealSense D435, rendered with MuJoCo's offscreen renderer.
+
+Geometry
+--------
+One render at the output size S x S (default 224) with the D435's field of view, 87 deg
+horizontal x 58 deg vertical, set as MuJoCo camera intrinsics (``sensorsize`` + ``focal``,
+see :func:`configure_camera_intrinsics`): the pixels are non-square, exactly what resizing
+a 16:9-ish D435 depth frame to 224 x 224 gives (what the paper did), at the cost of one
+small render and no resampling. Pinhole model (:class:`Intrinsics`), pixel (row v, column u)
+has its centre at (u + 0.5, v + 0.5); a point at camera coordinates (x right, y up, looking
+along -z) projects to ``u + 0.5 = cx + fx * x / -z``, ``v + 0.5 = cy - fy * y / -z``.
+
+Depth
+-----
+``depth_m`` is z-depth (distance along the optical axis, not ray length) in metres, float32,
+clipped to [0, max_depth_m] (5 m: beyond it and where nothing is hit it reads 5). MuJoCo's
+``Renderer`` already linearises the depth buffer into metric z-depth (checked against an
+analytic plane in the tests). The person's and the exo's geoms (``hidden_groups``) and
+every site, tendon and decoration are not drawn. Optional noise: each pixel times
+(1 + depth_noise_frac * N(0, 1)), before clipping. Optional RGB at the same rate.
+
+Cost: the renderer reuses one GL context; depth rendering uses MuJoCo's segmentation mode
+(no lighting or textures) and shadows, reflections, skybox, haze and fog are off. A MuJoCo
+``plane`` geom is drawn as a fine grid and costs a few ms per frame in software GL; build
+floors from boxes. See BENCHMARKS / the report for measured costs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from exosim import conventions
+from exosim.config import SensorConfig
+from exosim.sensors.base import Sensor, resolve_id
+
+D435_HFOV_DEG = 87.0
+D435_VFOV_DEG = 58.0
+MAX_DEPTH_M = 5.0
+_FOCAL_M = 1.93e-3  # D435 depth imager focal length; only the ratio sensorsize/focal matters
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics in pixels of a width x height image (see the module docstring)."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+
+    @classmethod
+    def from_fov(cls, hfov_deg: float, vfov_deg: float, width: int, height: int) -> Intrinsics:
+        """Intrinsics whose image edges span hfov x vfov (deg), centred principal point."""
+        for label, v in (("hfov_deg", hfov_deg), ("vfov_deg", vfov_deg)):
+            if not 0 < v < 180:
+                raise ValueError(f"{label} must be in (0, 180) degrees, got {v!r}")
+        fx = (width / 2) / math.tan(math.radians(hfov_deg) / 2)
+        fy = (height / 2) / math.tan(math.radians(vfov_deg) / 2)
+        return cls(fx, fy, width / 2, height / 2, width, height)
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, cam_id: int, width: int, height: int) -> Intrinsics:
+        """Intrinsics of a compiled MuJoCo camera rendered at width x height.
+
+        Uses ``sensorsize``/``focal`` when the camera has them, else ``fovy`` with square
+        pixels. A shifted principal point is not supported (ValueError).
+        """
+        sensor = model.cam_sensorsize[cam_id]
+        if sensor[0] > 0 and sensor[1] > 0:
+            fxm, fym, pxm, pym = model.cam_intrinsic[cam_id]
+            if pxm != 0 or pym != 0:
+                raise ValueError(f"camera {cam_id}: principal point offset ({pxm}, {pym}) != 0")
+            fx = width * fxm / sensor[0]
+            fy = height * fym / sensor[1]
+            return cls(fx, fy, width / 2, height / 2, width, height)
+        fy = (height / 2) / math.tan(math.radians(model.cam_fovy[cam_id]) / 2)
+        return cls(fy, fy, width / 2, height / 2, width, height)
+
+    def pixel_rays(self) -> np.ndarray:
+        """(H, W, 3) camera-frame rays through every pixel centre, scaled to z = -1."""
+        u = (np.arange(self.width) + 0.5 - self.cx) / self.fx
+        v = -(np.arange(self.height) + 0.5 - self.cy) / self.fy
+        uu, vv = np.meshgrid(u, v)
+        return np.stack([uu, vv, -np.ones_like(uu)], axis=-1)
+
+
+def configure_camera_intrinsics(
+    mjcf_camera,
+    hfov_deg: float = D435_HFOV_DEG,
+    vfov_deg: float = D435_VFOV_DEG,
+    size: int = 224,
+) -> None:
+    """Give a dm_control mjcf ``<camera>`` a ``size`` x ``size`` image spanning hfov x vfov.
+
+    Sets ``resolution``, ``focal`` and ``sensorsize`` (MuJoCo's physical intrinsics) and
+    clears ``fovy``, which intrinsics replace.
+    """
+    Intrinsics.from_fov(hfov_deg, vfov_deg, size, size)  # validates
+    if not (isinstance(size, int) and size > 0):
+        raise ValueError(f"image size must be a positive integer, got {size!r}")
+    f = _FOCAL_M
+    mjcf_camera.fovy = None
+    mjcf_camera.resolution = [size, size]
+    mjcf_camera.focal = [f, f]
+    mjcf_camera.sensorsize = [
+        2 * f * math.tan(math.radians(hfov_deg) / 2),
+        2 * f * math.tan(math.radians(vfov_deg) / 2),
+    ]
+
+
+def forward_camera_xyaxes(pitch_down_deg: float) -> tuple[float, ...]:
+    """MuJoCo ``xyaxes`` of a camera looking along +x pitched down by ``pitch_down_deg``.
+
+    In the frame of the parent (x forward, y left, z up): image right = -y, image up =
+    (sin p, 0, cos p), optical axis (cos p, 0, -sin p).
+    """
+    p = math.radians(pitch_down_deg)
+    return (0.0, -1.0, 0.0, math.sin(p), 0.0, math.cos(p))
+
+
+@dataclass(frozen=True, eq=False)
+class DepthFrame:
+    """One camera frame measured at simulation time ``t``, s (see ``exosim.sensors.base``)."""
+
+    t: float
+    depth_m: np.ndarray  # (S, S) float32 z-depth, m, in [0, 5]; row 0 = top of the image
+    rgb: np.ndarray | None = None  # (S, S, 3) uint8, or None
+
+    def to_mm_uint16(self) -> np.ndarray:
+        """Depth in whole millimetres (round half to even) as uint16, like a D435 frame."""
+        return np.round(self.depth_m.astype(np.float64) * 1000.0).astype(np.uint16)
+
+
+class DepthCamera(Sensor):
+    """A depth (and optional RGB) camera at a MuJoCo camera, sampled at ``config.camera_rate_hz``.
+
+    ``hidden_groups``: geom groups not drawn (the person and the exo). ``near_m``: near clip
+    distance; ``reset`` lowers the model's ``vis.map.znear`` to it if needed (MuJoCo's
+    default, 1% of the model extent, would cut the floor near the feet on a large terrain)
+    and raises ``zfar`` to beyond ``max_depth_m``. The 15 Hz period is no whole number of
+    500 Hz ticks: frames land on the first tick at or after each k / 15 s (``jitter_ok``).
+    """
+
+    jitter_ok = True
+
+    def __init__(
+        self,
+        name: str,
+        camera_name: str,
+        config: SensorConfig,
+        hidden_groups: tuple[int, ...] = (conventions.HUMAN_GEOM_GROUP, conventions.EXO_GEOM_GROUP),
+        *,
+        max_depth_m: float = MAX_DEPTH_M,
+        near_m: float = 0.1,
+    ):
+        super().__init__(name, config.camera_rate_hz, config.camera_delay_s)
+        if not config.camera_size > 0:
+            raise ValueError(f"camera_size must be > 0 pixels, got {config.camera_size!r}")
+        if not config.depth_noise_frac >= 0:
+            raise ValueError(f"depth_noise_frac must be >= 0, got {config.depth_noise_frac!r}")
+        for g in hidden_groups:
+            if not 0 <= g < mujoco.mjNGROUP:
+                raise ValueError(f"geom group must be in [0, {mujoco.mjNGROUP}), got {g!r}")
+        self.camera_name = camera_name
+        self.config = config
+        self.size = int(config.camera_size)
+        self.hidden_groups = tuple(hidden_groups)
+        self.max_depth_m = float(max_depth_m)
+        self.near_m = float(near_m)
+        self._renderer: mujoco.Renderer | None = None
+        self._renderer_model: mujoco.MjModel | None = None
+        self.option = mujoco.MjvOption()
+        self.option.geomgroup[:] = 1
+        for g in self.hidden_groups:
+            self.option.geomgroup[g] = 0
+        self.option.sitegroup[:] = 0
+        self.option.flags[mujoco.mjtVisFlag.mjVIS_TENDON] = 0
+        self.option.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = 0
+
+    def _reset(self, model, data, rng) -> None:
+        self._cam = resolve_id(model, mujoco.mjtObj.mjOBJ_CAMERA, self.camera_name, "camera")
+        self._rng = rng
+        extent = float(model.stat.extent)
+        if model.vis.map.znear * extent > self.near_m:
+            model.vis.map.znear = self.near_m / extent
+        if model.vis.map.zfar * extent < 2 * self.max_depth_m:
+            model.vis.map.zfar = 2 * self.max_depth_m / extent
+        if self._renderer is None or self._renderer_model is not model:
+            self.close()
+            self._renderer = mujoco.Renderer(model, self.size, self.size)
+            self._renderer_model = model
+            flags = self._renderer.scene.flags
+            for f in (
+                "mjRND_SHADOW",
+                "mjRND_REFLECTION",
+                "mjRND_SKYBOX",
+                "mjRND_HAZE",
+                "mjRND_FOG",
+            ):
+                flags[getattr(mujoco.mjtRndFlag, f)] = 0
+        self._mjv_cam = mujoco.MjvCamera()
+        self._mjv_cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._mjv_cam.fixedcamid = self._cam
+
+    def intrinsics(self, model: mujoco.MjModel) -> Intrinsics:
+        """Pinhole intrinsics of the output image (from the compiled camera)."""
+        cam = resolve_id(model, mujoco.mjtObj.mjOBJ_CAMERA, self.camera_name, "camera")
+        return Intrinsics.from_model(model, cam, self.size, self.size)
+
+    def render_depth(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        """Ideal z-depth, m, float32 (S, S) of ``data``'s current state, not clipped."""
+        r = self._renderer
+        mujoco.mjv_updateScene(
+            model,
+            data,
+            self.option,
+            None,
+            self._mjv_cam,
+            mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC,
+            r.scene,
+        )
+        r.enable_depth_rendering()
+        return r.render()
+
+    def render_rgb(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        """(S, S, 3) uint8 colour image of the scene last set up by :meth:`render_depth`."""
+        r = self._renderer
+        r.disable_depth_rendering()
+        img = r.render()
+        r.enable_depth_rendering()
+        return img
+
+    def _measure(self, model, data, t: float) -> DepthFrame:
+        depth = self.render_depth(model, data)
+        frac = self.config.depth_noise_frac
+        if frac > 0:
+            noise = self._rng.standard_normal(depth.shape, dtype=np.float32)
+            depth *= 1.0 + np.float32(frac) * noise
+        np.clip(depth, 0.0, self.max_depth_m, out=depth)
+        depth.setflags(write=False)
+        rgb = None
+        if self.config.rgb:
+            rgb = self.render_rgb(model, data)
+            rgb.setflags(write=False)
+        return DepthFrame(float(t), depth, rgb)
+
+    def close(self) -> None:
+        """Free the GL context (also done when the camera is garbage-collected)."""
+        if self._renderer is not None:
+            self._renderer.close()
+        self._renderer = None
+        self._renderer_model = None
