@@ -79,7 +79,7 @@ class PatchTST(nn.Module):
 
     def forward(self, k: torch.Tensor) -> torch.Tensor:
         b, ch, _ = k.shape
-        p = k.unfold(-1, self.len, self.len)  # (B, C, P, L)
+        p = k.unfold(2, self.len, self.len)  # (B, C, P, L)
         x = self.embed(p).reshape(b * ch, p.shape[2], -1) + self.pos  # (B C, P, d)
         x = self.blocks(x).reshape(b, -1)  # (B, C P d)
         return self.out(x)  # (B, feat)

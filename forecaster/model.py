@@ -169,7 +169,7 @@ class KinematicEmbed(nn.Module):
         self.pos = nn.Parameter(torch.zeros(1, cfg.n_kin_tokens, cfg.d_emb))
 
     def forward(self, k: torch.Tensor) -> torch.Tensor:
-        p = k.unfold(-1, self.len, self.stride)  # (B, 19, P, L)
+        p = k.unfold(2, self.len, self.stride)  # (B, 19, P, L); dim -1 mis-exports to ONNX
         p = p.permute(0, 2, 1, 3).flatten(2)  # (B, P, 19 L)
         return self.proj(p) + self.pos  # (B, P, D)
 
@@ -217,6 +217,8 @@ class SFTIK(nn.Module):
             nn.Linear(cfg.head_hidden, cfg.out_samples),
         )
         self.apply(_init_weights)
+        # Start at the unit range's middle (0 deg), away from arcsin's infinite slope at 0 / 1.
+        nn.init.constant_(self.head[-1].bias, 0.5)
         for p in (self.kin_embed, self.img_embed):
             if p is not None:
                 nn.init.trunc_normal_(p.pos, std=0.02)

@@ -176,9 +176,9 @@ def train(
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
-            total += float(loss) * len(y)
+            total += loss.item() * len(y)
             seen += 1
-            bar.set_postfix(loss=f"{float(loss):.2e}")
+            bar.set_postfix(loss=f"{loss.item():.2e}")
         val = evaluate_loss(model, data, val_idx, device)
         history.append(
             {
