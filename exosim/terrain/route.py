@@ -43,9 +43,11 @@ MAX_ABS_HEIGHT_M = 30.0
 RAMP_SLAB_M = 0.10  # thickness of the tilted box that forms a ramp's surface
 _MIN_RAMP_TO_STAIRS_DOWN_M = 0.05  # landing needed between a ramp_up's top and a stairs_down
 
-_WIDTH = Bound(0.5, 50.0, "m")
-_START_APRON = Bound(1.5, 50.0, "m")
-_END_APRON = Bound(0.5, 50.0, "m")
+ROUTE_BOUNDS = {  # Route's own parameters (the start apron must hold the standing person)
+    "width": Bound(0.5, 50.0, "m"),
+    "start_apron_m": Bound(1.5, 50.0, "m"),
+    "end_apron_m": Bound(0.5, 50.0, "m"),
+}
 
 
 @dataclass(frozen=True)
@@ -88,9 +90,8 @@ class Route:
         for i, s in enumerate(segs):
             if not isinstance(s, Segment):
                 raise TerrainError(f"route: segment {i} is {s!r}, not a terrain segment")
-        _WIDTH.check("route", "width", self.width)
-        _START_APRON.check("route", "start_apron_m", self.start_apron_m)
-        _END_APRON.check("route", "end_apron_m", self.end_apron_m)
+        for name, bound in ROUTE_BOUNDS.items():
+            bound.check("route", name, getattr(self, name))
         _check_ramp_then_stairs_down(segs)
         pieces = _lay_pieces(segs, self.start_apron_m, self.end_apron_m)
         object.__setattr__(self, "pieces", pieces)
@@ -244,7 +245,8 @@ class Route:
         """A short human summary: ``"21 segments, 84.6 m, heights -2.10..1.33 m"``."""
         lo, hi = self.height_range
         return (
-            f"{len(self.segments)} segments, {self.total_length:.1f} m, "
+            f"{len(self.segments)} segment{'s' if len(self.segments) > 1 else ''}, "
+            f"{self.total_length:.1f} m, "
             f"heights {lo:+.2f}..{hi:+.2f} m"
         )
 

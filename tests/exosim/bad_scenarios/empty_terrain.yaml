@@ -1,0 +1,4 @@
+name: bad
+seed: 1
+subject: S01
+terrain: []

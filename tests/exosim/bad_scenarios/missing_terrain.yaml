@@ -1,0 +1,3 @@
+name: bad
+seed: 1
+subject: S01

@@ -1,0 +1,6 @@
+name: bad
+seed: 1
+subject: S01
+terrain:
+  - level: {length: 4.0}
+  - stairs_up: {steps: 8, rise: -0.16, tread: 0.29}

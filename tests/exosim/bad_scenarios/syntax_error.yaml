@@ -1,0 +1,5 @@
+name: bad
+seed: 1
+subject: S01
+terrain: [level: {length: 4.0}
+exo: none

@@ -1,0 +1,2 @@
+- level: {length: 4.0}
+- stairs_up: {steps: 8, rise: 0.16, tread: 0.29}

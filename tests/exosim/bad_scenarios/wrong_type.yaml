@@ -1,0 +1,5 @@
+name: bad
+seed: seven
+subject: S01
+terrain:
+  - level: {length: 4.0}
