@@ -309,6 +309,13 @@ def _parse_subject(raw, ctx, out):
                 f"unknown subject {raw!r}; allowed: {ids[0]}..{ids[-1]}, or {{height, mass, sex}}",
             )
             return None
+    if not isinstance(raw, dict):
+        out.add(
+            "subject",
+            f"expected an id or a mapping, got {_show(raw)}; allowed: S01..S10, "
+            "or {height, mass, sex}",
+        )
+        return None
     got = _validate(SubjectModel, raw, "subject", out)
     if got is None:
         return None

@@ -9,6 +9,7 @@ the narrower *building* ranges used by the random generator live in ``exosim.ter
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, fields
 from typing import ClassVar
 
@@ -45,17 +46,17 @@ class Bound:
         return text
 
     def contains(self, value: float) -> bool:
-        if self.integer and (isinstance(value, bool) or not isinstance(value, int)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
             return False
-        if isinstance(value, bool) or not isinstance(value, int | float):
+        if self.integer and not isinstance(value, numbers.Integral):
             return False
         if not math.isfinite(value):
             return False
         if self.lo is not None and (value < self.lo or (self.open_lo and value == self.lo)):
             return False
-        return not (
-            self.hi is not None and (value > self.hi or (self.open_hi and value == self.hi))
-        )
+        if self.hi is not None and (value > self.hi or (self.open_hi and value == self.hi)):
+            return False
+        return True
 
     def check(self, owner: str, name: str, value: float) -> None:
         """Raise TerrainError quoting ``value`` and the allowed range unless it is inside."""
@@ -79,7 +80,10 @@ class Segment:
 
     def __post_init__(self) -> None:
         for f in fields(self):  # type: ignore[arg-type]
-            self.BOUNDS[f.name].check(self.kind, f.name, getattr(self, f.name))
+            bound, value = self.BOUNDS[f.name], getattr(self, f.name)
+            bound.check(self.kind, f.name, value)
+            # plain Python numbers (not numpy scalars) so reprs and files stay clean
+            object.__setattr__(self, f.name, int(value) if bound.integer else float(value))
 
     # Every segment also provides ``length`` (horizontal, m) and ``height_change`` (m, + = up).
 
