@@ -284,3 +284,31 @@ def test_random_route_is_reproducible_and_within_building_ranges():
     assert kinds == {"level", "stairs_up", "stairs_down", "ramp_up", "ramp_down"}
     with pytest.raises(TerrainError, match="segments 0"):
         random_route(np.random.default_rng(0), 0)
+
+
+@pytest.mark.parametrize("x", [2.45, 4.5])  # on a stair tread, on a 12 deg ramp
+def test_a_dropped_foot_rests_on_the_surface_without_sliding(x):
+    """A 1 kg foot-sized box settles on the surface (little penetration) and friction
+    (mu = 1 > tan 12 deg) holds it still on the ramp."""
+    route = Route([Level(2.0), StairsUp(3, 0.17, 0.30), Level(0.6), RampUp(12.0, 3.0)])
+    arena = route.build_mjcf()
+    arena.option.timestep = 0.002
+    foot = mjcf.RootElement(model="foot")
+    half = np.array([0.12, 0.05, 0.03])
+    foot.worldbody.add("geom", type="box", size=half, mass=1.0)
+    frame = arena.attach(foot)
+    n = route.normal_at(x)
+    ang = math.atan2(n[0], n[2])  # rotation about +y that aligns the box with the surface
+    frame.pos = [x, 0.0, route.height_at(x) + half[2] / n[2] + 0.01]
+    frame.quat = [math.cos(ang / 2), 0.0, math.sin(ang / 2), 0.0]
+    frame.add("freejoint")
+    physics = mjcf.Physics.from_mjcf_model(arena)
+    while physics.data.time < 0.5:
+        physics.step()
+    x_settled = float(physics.data.qpos[0])
+    while physics.data.time < 1.5:
+        physics.step()
+    px, _, pz = physics.data.qpos[:3]
+    # centre to surface plane, along the normal: half the box height, less a little squash
+    assert abs((pz - route.height_at(px)) * n[2] - half[2]) < 2e-3
+    assert abs(px - x_settled) < 1e-3
