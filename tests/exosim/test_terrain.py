@@ -311,4 +311,4 @@ def test_a_dropped_foot_rests_on_the_surface_without_sliding(x):
     px, _, pz = physics.data.qpos[:3]
     # centre to surface plane, along the normal: half the box height, less a little squash
     assert abs((pz - route.height_at(px)) * n[2] - half[2]) < 2e-3
-    assert abs(px - x_settled) < 1e-3
+    assert abs(px - x_settled) < 3e-3  # soft contacts creep ~0.7 mm/s; sliding would be m
