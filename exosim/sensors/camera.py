@@ -124,6 +124,26 @@ def forward_camera_xyaxes(pitch_down_deg: float) -> tuple[float, ...]:
     return (0.0, -1.0, 0.0, math.sin(p), 0.0, math.cos(p))
 
 
+def _make_renderer(model: mujoco.MjModel, size: int) -> mujoco.Renderer:
+    """A size x size offscreen renderer, with a useful message when no GL context can be made."""
+    if model.vis.global_.offwidth < size or model.vis.global_.offheight < size:
+        raise ValueError(
+            f"offscreen buffer {model.vis.global_.offwidth}x{model.vis.global_.offheight} is "
+            f"smaller than the {size}x{size} camera image (<visual><global offwidth=...>)"
+        )
+    try:
+        return mujoco.Renderer(model, size, size)
+    except Exception as err:  # mujoco.FatalError, GLFW errors without a display, ...
+        from mujoco.rendering.classic import gl_context
+
+        backend = getattr(gl_context, "_MUJOCO_GL", "?") or "glfw (default)"
+        raise RuntimeError(
+            f"cannot create an offscreen OpenGL context (MuJoCo chose backend {backend!r}): "
+            "MUJOCO_GL must be set before mujoco is first imported; import exosim before "
+            "mujoco (tests: a conftest.py that imports exosim) or set MUJOCO_GL=egl"
+        ) from err
+
+
 @dataclass(frozen=True, eq=False)
 class DepthFrame:
     """One camera frame measured at simulation time ``t``, s (see ``exosim.sensors.base``)."""
@@ -193,7 +213,7 @@ class DepthCamera(Sensor):
             model.vis.map.zfar = 2 * self.max_depth_m / extent
         if self._renderer is None or self._renderer_model is not model:
             self.close()
-            self._renderer = mujoco.Renderer(model, self.size, self.size)
+            self._renderer = _make_renderer(model, self.size)
             self._renderer_model = model
             flags = self._renderer.scene.flags
             for f in (

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+# isort: off
+import exosim  # noqa: F401  (first: selects MuJoCo's EGL backend before mujoco is imported)
+
+# isort: on
 import math
 
 import mujoco
 import numpy as np
 import pytest
 
-import exosim  # noqa: F401  (selects the EGL backend before mujoco renders)
 from exosim.config import ImuNoiseConfig, SensorConfig
 from exosim.sensors.base import Sensor, check_period_fits_tick
 from exosim.sensors.encoders import ExoEncoders

@@ -15,6 +15,10 @@ frame. The gyro reads (0, psi', 0).
 
 from __future__ import annotations
 
+# isort: off
+import exosim  # noqa: F401  (first: selects MuJoCo's EGL backend before mujoco is imported)
+
+# isort: on
 import math
 
 import mujoco
@@ -23,7 +27,6 @@ import pytest
 from dm_control import mjcf
 from filterpy.kalman import KalmanFilter
 
-import exosim  # noqa: F401
 from exosim.config import SensorConfig
 from exosim.sensors.fusion import AngleKalman, FusionConfig
 from exosim.sensors.imu import STANDARD_GRAVITY, Imu, add_imu_sensors
