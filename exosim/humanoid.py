@@ -196,6 +196,14 @@ def segment_lengths(subject: Subject) -> SegmentLengths:
     )
 
 
+FOOT_CONTACTS = ("heel_med", "heel_lat", "toe_med", "toe_lat")  # sphere geoms of each foot
+
+
+def foot_contact_geom_names(side: str) -> list[str]:
+    """Names of the four contact spheres of the ``side`` foot: ``["heel_med_l", ...]``."""
+    return [cv.sided(name, side) for name in FOOT_CONTACTS]
+
+
 def standing_pelvis_height(subject: Subject) -> float:
     """Height of the pelvis origin (mid-point of the hip centres) at quiet standing, m."""
     return segment_lengths(subject).pelvis_height
@@ -487,14 +495,9 @@ def _build_leg(model, sex: str, g: SegmentLengths, mass, side: str) -> None:
         size=[g.foot_length / 2, g.foot_width / 2, top / 2],
     )
     r, z = g.contact_radius, -g.ankle_height + g.contact_radius
-    sfx = cv.SUFFIX[side]
-    for name, x, y in (
-        ("heel_med", g.heel_x, -0.25),
-        ("heel_lat", g.heel_x, 0.25),
-        ("toe_med", g.toe_x, -0.35),
-        ("toe_lat", g.toe_x, 0.35),
-    ):
-        geom = _find(model, "geom", f"{name}_{sfx}")
+    offsets = ((g.heel_x, -0.25), (g.heel_x, 0.25), (g.toe_x, -0.35), (g.toe_x, 0.35))
+    for name, (x, y) in zip(foot_contact_geom_names(side), offsets, strict=True):
+        geom = _find(model, "geom", name)
         geom.set_attributes(
             pos=[x, s * y * g.foot_width, z],
             size=[r],

@@ -18,6 +18,7 @@ import exosim  # noqa: F401  (selects the EGL backend)
 from exosim import conventions as cv
 from exosim.config import ExoConfig
 from exosim.humanoid import (
+    FOOT_CONTACTS,
     attach_to_arena,
     build_humanoid,
     build_subject_model,
@@ -28,7 +29,7 @@ from exosim.humanoid import (
 )
 from exosim.subjects import BUILTIN, custom_subject, get_subject
 
-CONTACTS = ("heel_med", "heel_lat", "toe_med", "toe_lat")
+CONTACTS = FOOT_CONTACTS
 
 
 def compile_root(root: mjcf.RootElement) -> tuple[mujoco.MjModel, mujoco.MjData, object]:
