@@ -3,9 +3,11 @@
 Site frame assumption
 ---------------------
 The IMU's axes are its MuJoCo site's axes. The **sagittal rotation axis is the site's y
-axis**, and x-z is the sagittal plane of the sensor. For the world's sites (body helper's
-convention) y points to the person's left (world +y) in the standing pose, x forward, z up.
-A + rotation about +y tips z forward, so:
+axis**, pointing to the person's left (world +y) in the standing pose; x and z lie in the
+sagittal plane in any orientation (the world's sites, per ``exosim.humanoid``: x up along
+the segment, z posterior; the tests also use x forward, z up), since every angle is taken
+relative to the standing calibration pose. A right-handed rotation about +y turns the top
+of a segment forward, so:
 
 - back (posterior pelvis) IMU: + angle = anterior pelvic tilt / forward lean = rotation
   about +y: ``flexion_axis_sign = +1``;
@@ -17,7 +19,8 @@ A + rotation about +y tips z forward, so:
 Readings
 --------
 - ``acc_g``: specific force a - g of the site (what an accelerometer measures), in units of
-  standard gravity (9.80665 m/s^2), site frame; at rest it reads +1 g along the site's "up".
+  standard gravity (9.80665 m/s^2), site frame; at rest it reads +1 g along the site's
+  upward axis (+x for the world's sites).
 - ``gyro_dps``: angular velocity of the site, deg/s, site frame.
 - ``angle_deg``: on-board sagittal angle from :class:`~exosim.sensors.fusion.AngleKalman`
   of the corrupted readings, zeroed by the standing calibration, sign as above.

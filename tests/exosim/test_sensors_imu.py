@@ -10,7 +10,9 @@ Analytic expectation (derived here, independent of the code): the body is rotate
 world +y by psi = -theta. A point p = (px, 0, pz) fixed in the body has, in the body frame,
 acceleration  psi'' (y x p) + psi'^2 y x (y x p) = psi'' (pz, 0, -px) - psi'^2 (px, 0, pz);
 the accelerometer adds -gravity = +9.81 z_world = 9.81 (-sin psi, 0, cos psi) in the body
-frame. The gyro reads (0, psi', 0).
+frame. The gyro reads (0, psi', 0). Two site frames are checked: the body frame (x forward,
+z up) and the world's IMU site frame (``exosim.humanoid``: x up along the segment, y left,
+z posterior), where a body-frame vector (bx, by, bz) reads (bz, by, -bx).
 """
 
 from __future__ import annotations
@@ -37,7 +39,14 @@ A = math.radians(30.0)
 W = 2 * math.pi  # 1 Hz
 
 
-def pendulum_xml(with_sensors: bool = True, axis: str = "0 -1 0") -> str:
+# site orientation in the thigh body (MJCF xyaxes) -> body-to-site map of a vector
+FRAMES = {
+    "x_fwd_z_up": ("1 0 0 0 1 0", lambda b: b),
+    "x_up_z_post": ("0 0 1 0 1 0", lambda b: np.array([b[2], b[1], -b[0]])),
+}
+
+
+def pendulum_xml(with_sensors: bool = True, axis: str = "0 -1 0", frame: str = "x_fwd_z_up") -> str:
     sensors = (
         '<sensor><accelerometer name="imu_acc" site="imu"/><gyro name="imu_gyro" site="imu"/>'
         "</sensor>"
@@ -49,7 +58,7 @@ def pendulum_xml(with_sensors: bool = True, axis: str = "0 -1 0") -> str:
   <worldbody><body name="thigh" pos="0 0 1">
     <joint name="hip" type="hinge" axis="{axis}"/>
     <geom type="capsule" fromto="0 0 0 0 0 -0.4" size="0.05" mass="7"/>
-    <site name="imu" pos="{PX} 0 {PZ}"/>
+    <site name="imu" pos="{PX} 0 {PZ}" xyaxes="{FRAMES[frame][0]}"/>
   </body></worldbody>{sensors}
 </mujoco>"""
 
@@ -74,12 +83,15 @@ def ramped_sine(t: float, ramp_s: float = 2.0) -> tuple[float, float, float]:
     return A * e * s, A * (e1 * s + e * W * c), A * (e2 * s + 2 * e1 * W * c - e * W * W * s)
 
 
-def analytic(theta: float, theta_d: float, theta_dd: float) -> tuple[np.ndarray, np.ndarray]:
+def analytic(
+    theta: float, theta_d: float, theta_dd: float, frame: str = "x_fwd_z_up"
+) -> tuple[np.ndarray, np.ndarray]:
     """(specific force in g, angular velocity in deg/s), site frame, from the derivation above."""
     psi, pd, pdd = -theta, -theta_d, -theta_dd
     a = pdd * np.array([PZ, 0, -PX]) - pd**2 * np.array([PX, 0, PZ])
     a += G * np.array([-math.sin(psi), 0, math.cos(psi)])
-    return a / STANDARD_GRAVITY, np.degrees([0.0, pd, 0.0])
+    to_site = FRAMES[frame][1]
+    return to_site(a) / STANDARD_GRAVITY, to_site(np.degrees([0.0, pd, 0.0]))
 
 
 def drive(model, data, motion, seconds, imu, tick=0.002):
@@ -101,21 +113,22 @@ def standing(model):
     return data
 
 
+@pytest.mark.parametrize("frame", list(FRAMES))
 @pytest.mark.parametrize("with_sensors", [True, False], ids=["mujoco_sensors", "computed"])
-def test_ideal_readings_match_the_analytic_pendulum(with_sensors):
-    model = mujoco.MjModel.from_xml_string(pendulum_xml(with_sensors))
+def test_ideal_readings_match_the_analytic_pendulum(with_sensors, frame):
+    model = mujoco.MjModel.from_xml_string(pendulum_xml(with_sensors, frame=frame))
     data = standing(model)
     imu = Imu("left_thigh", "imu", SensorConfig.ideal(), flexion_axis_sign=-1.0)
     imu.reset(model, data, np.random.default_rng(0))
     got = drive(model, data, sine, 2.0, imu)
     assert len(got) == 200
     for s, state in got:
-        acc, gyro = analytic(*state)
+        acc, gyro = analytic(*state, frame=frame)
         np.testing.assert_allclose(s.acc_g, acc, atol=1e-9)
         np.testing.assert_allclose(s.gyro_dps, gyro, atol=1e-9)
         assert s.true_angle_deg == pytest.approx(math.degrees(state[0]), abs=1e-9)
     # the motion is dynamic: the reading departs from gravity alone by r alpha ~ 0.42 g
-    dyn = max(np.abs(s.acc_g - analytic(st[0], 0.0, 0.0)[0]).max() for s, st in got)
+    dyn = max(np.abs(s.acc_g - analytic(st[0], 0.0, 0.0, frame)[0]).max() for s, st in got)
     assert dyn > 0.3
 
 
@@ -152,9 +165,10 @@ def test_add_imu_sensors_builds_mujoco_sensors_at_the_site():
     ("axis", "sign", "label"),
     [("0 -1 0", -1.0, "thigh: + = flexion"), ("0 1 0", 1.0, "back: + = forward lean")],
 )
-def test_sign_convention_of_the_angle(axis, sign, label):
+@pytest.mark.parametrize("frame", list(FRAMES))
+def test_sign_convention_of_the_angle(axis, sign, label, frame):
     """The joint turns +20 deg about its axis (flexion / forward lean) and holds."""
-    model = mujoco.MjModel.from_xml_string(pendulum_xml(axis=axis))
+    model = mujoco.MjModel.from_xml_string(pendulum_xml(axis=axis, frame=frame))
     data = standing(model)
     imu = Imu("x", "imu", SensorConfig.ideal(), flexion_axis_sign=sign)
     imu.reset(model, data, np.random.default_rng(0))
@@ -183,9 +197,10 @@ def test_calibration_zeroes_a_tilted_standing_pose():
     assert abs(np.mean([s.angle_deg for s in samples])) < 0.2
 
 
-def test_default_noise_angle_tracks_truth_within_1_deg_rms_over_60_s():
+@pytest.mark.parametrize("frame", list(FRAMES))
+def test_default_noise_angle_tracks_truth_within_1_deg_rms_over_60_s(frame):
     """+-30 deg at 1 Hz for 60 s after a 2 s standing calibration (measured ~0.5 deg RMS)."""
-    model = mujoco.MjModel.from_xml_string(pendulum_xml())
+    model = mujoco.MjModel.from_xml_string(pendulum_xml(frame=frame))
     rms = []
     for seed in range(3):
         data = standing(model)
@@ -197,6 +212,7 @@ def test_default_noise_angle_tracks_truth_within_1_deg_rms_over_60_s():
         truth = np.array([s.true_angle_deg for s, _ in got])
         assert truth.max() == pytest.approx(30.0, abs=0.1)  # sanity: it did swing +-30 deg
         rms.append(math.sqrt(np.mean(err**2)))
+    print(f"{frame}: on-board angle RMS error over 60 s, seeds 0-2: {np.round(rms, 3)} deg")
     assert max(rms) < 1.0, rms
 
 
