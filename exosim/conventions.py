@@ -12,7 +12,7 @@ Signs (all angles in radians inside the simulator; degrees only at the paper's e
 - hip_rot:   + = internal rotation (toes toward midline). axis (0, 0, -1) left, (0, 0, +1) right
 - knee:      + = flexion (heel toward buttock).          axis (0, +1, 0)
 - ankle_flex:+ = dorsiflexion (toes up).                 axis (0, -1, 0)
-- ankle_inv: + = inversion (sole toward the midline).    axis (+1, 0, 0) left, (-1, 0, 0) right
+- ankle_inv: + = inversion (sole toward the midline).    axis (-1, 0, 0) left, (+1, 0, 0) right
 - lumbar_flex: + = trunk leans forward.                  axis (0, +1, 0)
 - lumbar_bend: + = trunk bends to its left.              axis (-1, 0, 0)
 - lumbar_rot:  + = trunk turns to its left.              axis (0, 0, +1)
@@ -78,7 +78,7 @@ _AXES_LEFT: dict[str, tuple[float, float, float]] = {
     "hip_rot": (0.0, 0.0, -1.0),
     "knee": (0.0, 1.0, 0.0),
     "ankle_flex": (0.0, -1.0, 0.0),
-    "ankle_inv": (1.0, 0.0, 0.0),
+    "ankle_inv": (-1.0, 0.0, 0.0),
     "shoulder_flex": (0.0, -1.0, 0.0),  # + = arm swings forward
     "shoulder_abd": (1.0, 0.0, 0.0),  # + = arm away from the body
     "elbow": (0.0, -1.0, 0.0),  # + = flexion (hand forward/up)

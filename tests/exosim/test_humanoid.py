@@ -172,11 +172,6 @@ def test_leg_signs(s01, s):
     assert sign * d.site(f"toe_{s}").xpos[1] < sign * toe0[1] - 0.03  # toes to the midline
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="conventions._AXES_LEFT['ankle_inv'] = (+1, 0, 0) turns the left sole outward "
-    "(eversion); inversion needs (-1, 0, 0) on the left, (+1, 0, 0) on the right",
-)
 @pytest.mark.parametrize("s", ["l", "r"])
 def test_ankle_inversion_sign(s01, s):
     model, data, _ = s01
