@@ -233,7 +233,9 @@ class World:
         delay = self.exo_config.command_delay_s if self.exo_config else 0.0
         self._hold = CommandHold(delay, self.timing.control_dt_s, initial=np.zeros(2))
         self.rng = np.random.default_rng(self.scenario.seed)
-        self._exo_ids = np.array([self.handles.exo_motor[s] for s in cv.SIDES], dtype=int)
+        self._exo_ids = np.array(
+            [self.handles.exo_motor[s] for s in cv.SIDES if s in self.handles.exo_motor], dtype=int
+        )
 
     # --- lifecycle ----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None) -> Observation:
