@@ -30,12 +30,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mujoco
-import numpy as np
-
 from exosim import conventions
 from exosim.config import SensorConfig
 from exosim.sensors.base import Sensor, resolve_id
+
+import mujoco
+import numpy as np
 
 D435_HFOV_DEG = 87.0
 D435_VFOV_DEG = 58.0
@@ -224,6 +224,7 @@ class DepthCamera(Sensor):
                 "mjRND_FOG",
             ):
                 flags[getattr(mujoco.mjtRndFlag, f)] = 0
+        self._noise_buf = np.empty((self.size, self.size), np.float32)
         self._mjv_cam = mujoco.MjvCamera()
         self._mjv_cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._mjv_cam.fixedcamid = self._cam
@@ -260,8 +261,10 @@ class DepthCamera(Sensor):
         depth = self.render_depth(model, data)
         frac = self.config.depth_noise_frac
         if frac > 0:
-            noise = self._rng.standard_normal(depth.shape, dtype=np.float32)
-            depth *= 1.0 + np.float32(frac) * noise
+            noise = self._rng.standard_normal(out=self._noise_buf, dtype=np.float32)
+            noise *= np.float32(frac)
+            noise += np.float32(1.0)
+            depth *= noise
         np.clip(depth, 0.0, self.max_depth_m, out=depth)
         depth.setflags(write=False)
         rgb = None

@@ -12,12 +12,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import mujoco
-import numpy as np
-
 from exosim import conventions
 from exosim.sensors.base import Sensor, resolve_id
 from exosim.sensors.noise import quantise
+
+import mujoco
+import numpy as np
 
 CuffForceFn = Callable[[mujoco.MjModel, mujoco.MjData, str], np.ndarray]
 

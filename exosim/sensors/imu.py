@@ -34,13 +34,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mujoco
-import numpy as np
-
 from exosim.config import SensorConfig
 from exosim.sensors.base import Sensor, resolve_id
 from exosim.sensors.fusion import AngleKalman, FusionConfig, accel_tilt_deg, wrap_deg
-from exosim.sensors.noise import imu_corruptors
+from exosim.sensors.noise import imu_corruptor
+
+import mujoco
+import numpy as np
 
 STANDARD_GRAVITY = 9.80665  # m/s^2 per g
 IMU_AXIS_SIGN: dict[str, float] = {"back": +1.0, "left_thigh": -1.0, "right_thigh": -1.0}
@@ -123,7 +123,7 @@ class Imu(Sensor):
         self.acc_sensor = acc_sensor or default_acc
         self.gyro_sensor = gyro_sensor or default_gyro
         self.filter = AngleKalman(self.period_s, fusion)
-        self._acc_noise, self._gyro_noise = imu_corruptors(config.imu_noise, self.period_s)
+        self._noise = imu_corruptor(config.imu_noise, self.period_s)
         self._rng: np.random.Generator | None = None
         self._tilt0 = 0.0  # accelerometer tilt of the calibration pose, deg (device side)
         self._true0 = 0.0  # ground-truth inclination of the calibration pose, deg
@@ -147,9 +147,9 @@ class Imu(Sensor):
         else:
             self._acc_adr = self._gyro_adr = -1
         self._buf = np.zeros(6)
+        self._true = np.zeros(6)
         self._rng = rng
-        self._acc_noise.reset()
-        self._gyro_noise.reset()
+        self._noise.reset()
         self.filter.reset()
         if self.config.calibration_s > 0:
             self.calibrate(model, data, self.config.calibration_s, rng)
@@ -158,21 +158,28 @@ class Imu(Sensor):
 
     def true_readings(self, model, data) -> tuple[np.ndarray, np.ndarray]:
         """Ideal (specific force, g; angular velocity, deg/s) in the site frame, from data."""
-        if self._acc_adr >= 0:
-            acc = data.sensordata[self._acc_adr : self._acc_adr + 3] / STANDARD_GRAVITY
-            gyro = np.degrees(data.sensordata[self._gyro_adr : self._gyro_adr + 3])
-            return acc, gyro
-        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_SITE, self._site, self._buf, 1)
-        gyro = np.degrees(self._buf[:3])
-        mujoco.mj_rnePostConstraint(model, data)
-        mujoco.mj_objectAcceleration(
-            model, data, mujoco.mjtObj.mjOBJ_SITE, self._site, self._buf, 1
-        )
-        return self._buf[3:] / STANDARD_GRAVITY, gyro
+        v = self._true_vector(model, data)
+        return v[:3].copy(), v[3:].copy()
 
-    def _read_corrupted(self, model, data, rng) -> tuple[np.ndarray, np.ndarray]:
-        acc, gyro = self.true_readings(model, data)
-        return self._acc_noise(acc, rng), self._gyro_noise(gyro, rng)
+    def _true_vector(self, model, data) -> np.ndarray:
+        """[specific force (3,) g, angular velocity (3,) deg/s] into a reused buffer."""
+        out = self._true
+        if self._acc_adr >= 0:
+            sd = data.sensordata
+            np.multiply(sd[self._acc_adr : self._acc_adr + 3], 1.0 / STANDARD_GRAVITY, out[:3])
+            np.multiply(sd[self._gyro_adr : self._gyro_adr + 3], 180.0 / math.pi, out[3:])
+            return out
+        b = self._buf
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_SITE, self._site, b, 1)
+        np.multiply(b[:3], 180.0 / math.pi, out[3:])
+        mujoco.mj_rnePostConstraint(model, data)
+        mujoco.mj_objectAcceleration(model, data, mujoco.mjtObj.mjOBJ_SITE, self._site, b, 1)
+        np.multiply(b[3:], 1.0 / STANDARD_GRAVITY, out[:3])
+        return out
+
+    def _read_corrupted(self, model, data, rng) -> np.ndarray:
+        """Corrupted [acc (3,) g, gyro (3,) deg/s], a new array."""
+        return self._noise(self._true_vector(model, data), rng)
 
     # --- calibration and sampling ------------------------------------------------------
     def calibrate(self, model, data, duration_s: float, rng: np.random.Generator) -> None:
@@ -185,26 +192,23 @@ class Imu(Sensor):
         """
         self._require_reset_ids()
         n = max(1, round(duration_s / self.period_s))
-        acc_sum = np.zeros(3)
-        gyro_sum = np.zeros(3)
+        total = np.zeros(6)
         for _ in range(n):
-            acc, gyro = self._read_corrupted(model, data, rng)
-            acc_sum += acc
-            gyro_sum += gyro
-        acc_mean = acc_sum / n
-        self._tilt0 = accel_tilt_deg(acc_mean[0], acc_mean[2])
-        self.filter.reset(angle_deg=0.0, bias_dps=gyro_sum[1] / n)
+            total += self._read_corrupted(model, data, rng)
+        mean = total / n
+        self._tilt0 = accel_tilt_deg(mean[0], mean[2])
+        self.filter.reset(angle_deg=0.0, bias_dps=float(mean[4]))
         self._true0 = site_inclination_deg(data.site_xmat[self._site])
 
     def _measure(self, model, data, t: float) -> ImuSample:
-        acc, gyro = self._read_corrupted(model, data, self._rng)
-        tilt = wrap_deg(accel_tilt_deg(acc[0], acc[2]) - self._tilt0)
-        norm = math.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2])
-        angle = self.filter.step(float(gyro[1]), tilt, norm)
-        true = wrap_deg(site_inclination_deg(data.site_xmat[self._site]) - self._true0)
-        acc.setflags(write=False)
-        gyro.setflags(write=False)
-        return ImuSample(float(t), self.name, acc, gyro, self.sign * angle, self.sign * true)
+        v = self._read_corrupted(model, data, self._rng)
+        v.setflags(write=False)
+        ax, ay, az, gy = float(v[0]), float(v[1]), float(v[2]), float(v[4])
+        tilt = wrap_deg(accel_tilt_deg(ax, az) - self._tilt0)
+        angle = self.filter.step(gy, tilt, math.sqrt(ax * ax + ay * ay + az * az))
+        r = data.site_xmat[self._site]  # row-major site-to-world; world up in site = row 2
+        true = wrap_deg(math.degrees(math.atan2(-r[6], r[8])) - self._true0)
+        return ImuSample(float(t), self.name, v[:3], v[3:], self.sign * angle, self.sign * true)
 
     def _require_reset_ids(self) -> None:
         if not hasattr(self, "_site"):

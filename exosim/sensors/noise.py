@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from exosim.config import ImuNoiseConfig
+
+import numpy as np
 
 
 def saturate(value: np.ndarray, limit: float) -> np.ndarray:
@@ -30,56 +30,76 @@ def quantise(value: np.ndarray, lsb: float) -> np.ndarray:
 
 
 class VectorCorruptor:
-    """Corrupts a 3-axis signal sampled every ``dt_s`` seconds.
+    """Corrupts an n-channel signal sampled every ``dt_s`` seconds.
 
-    Parameters, in the signal's units: ``white_sd`` (per-sample standard deviation),
-    ``bias_walk_per_sqrt_s`` (bias random walk: the bias changes by N(0, w^2 dt) per sample),
-    ``range_`` (saturation, +-), ``lsb`` (quantisation step). The bias starts at zero.
+    Parameters, per channel (a scalar applies to all ``size`` channels), in the signal's
+    units: ``white_sd`` (per-sample standard deviation), ``bias_walk_per_sqrt_s`` (bias random
+    walk: each sample the bias changes by N(0, w^2 dt)), ``range_`` (saturation, +-; 0 = none),
+    ``lsb`` (quantisation step; 0 = none). The bias starts at zero. Each noisy sample draws
+    2 n standard normals from the generator: n bias steps, then n white-noise values.
     """
 
-    def __init__(
-        self, white_sd: float, bias_walk_per_sqrt_s: float, range_: float, lsb: float, dt_s: float
-    ):
+    def __init__(self, white_sd, bias_walk_per_sqrt_s, range_, lsb, dt_s: float, size: int = 3):
+        params = {}
         for label, v in (
             ("white noise", white_sd),
             ("bias walk", bias_walk_per_sqrt_s),
             ("range", range_),
             ("lsb", lsb),
         ):
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{label} must be a finite value >= 0, got {v!r}")
+            a = np.broadcast_to(np.asarray(v, dtype=float), (size,)).copy()
+            if not (np.all(np.isfinite(a)) and np.all(a >= 0)):
+                raise ValueError(f"{label} must be finite values >= 0, got {v!r}")
+            params[label] = a
         if not dt_s > 0:
             raise ValueError(f"sample period must be > 0 s, got {dt_s!r}")
-        self.white_sd = float(white_sd)
-        self.bias_step_sd = float(bias_walk_per_sqrt_s) * math.sqrt(dt_s)
-        self.range_ = float(range_)
-        self.lsb = float(lsb)
-        self.bias = np.zeros(3)
-        self.noisy = self.white_sd > 0 or self.bias_step_sd > 0
+        self.size = size
+        self.white_sd = params["white noise"]
+        self.bias_step_sd = params["bias walk"] * math.sqrt(dt_s)
+        self.noisy = bool(np.any(self.white_sd > 0) or np.any(self.bias_step_sd > 0))
+        r = params["range"]
+        self._limit = np.where(r > 0, r, np.inf)
+        self._saturates = bool(np.any(r > 0))
+        q = params["lsb"]
+        self._lsb = np.where(q > 0, q, 1.0)
+        self._inv_lsb = 1.0 / self._lsb
+        self._quantised = q > 0
+        self._quantises = bool(np.any(self._quantised))
+        self._all_quantised = bool(np.all(self._quantised))
+        self.bias = np.zeros(size)
 
     def reset(self) -> None:
-        self.bias = np.zeros(3)
+        self.bias = np.zeros(self.size)
 
     def __call__(self, true_value: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """One corrupted sample of the (3,) ``true_value``; advances the bias walk."""
-        v = np.asarray(true_value, dtype=float)
+        """One corrupted sample (a new array) of ``true_value``; advances the bias walk."""
+        v = np.array(true_value, dtype=float)
+        n = self.size
         if self.noisy:
-            z = rng.standard_normal(6)
-            self.bias = self.bias + self.bias_step_sd * z[:3]
-            v = v + self.bias + self.white_sd * z[3:]
-        return quantise(saturate(v, self.range_), self.lsb)
+            z = rng.standard_normal(2 * n)
+            self.bias += self.bias_step_sd * z[:n]
+            v += self.bias
+            v += self.white_sd * z[n:]
+        if self._saturates:
+            np.minimum(v, self._limit, out=v)
+            np.maximum(v, -self._limit, out=v)
+        if self._quantises:
+            q = np.rint(v * self._inv_lsb) * self._lsb
+            v = q if self._all_quantised else np.where(self._quantised, q, v)
+        return v
 
 
-def imu_corruptors(cfg: ImuNoiseConfig, dt_s: float) -> tuple[VectorCorruptor, VectorCorruptor]:
-    """(accelerometer in g, gyro in deg/s) corruptors of an IMU sampled every ``dt_s``."""
-    acc = VectorCorruptor(
-        cfg.acc_white_g, cfg.acc_bias_walk_g_per_sqrt_s, cfg.acc_range_g, cfg.acc_lsb_g, dt_s
-    )
-    gyro = VectorCorruptor(
-        cfg.gyro_white_dps,
-        cfg.gyro_bias_walk_dps_per_sqrt_s,
-        cfg.gyro_range_dps,
-        cfg.gyro_lsb_dps,
+def imu_corruptor(cfg: ImuNoiseConfig, dt_s: float) -> VectorCorruptor:
+    """6-channel corruptor of an IMU sampled every ``dt_s``: [acc x y z (g), gyro x y z (deg/s)]."""
+
+    def both(acc: float, gyro: float) -> np.ndarray:
+        return np.array([acc] * 3 + [gyro] * 3)
+
+    return VectorCorruptor(
+        both(cfg.acc_white_g, cfg.gyro_white_dps),
+        both(cfg.acc_bias_walk_g_per_sqrt_s, cfg.gyro_bias_walk_dps_per_sqrt_s),
+        both(cfg.acc_range_g, cfg.gyro_range_dps),
+        both(cfg.acc_lsb_g, cfg.gyro_lsb_dps),
         dt_s,
+        size=6,
     )
-    return acc, gyro

@@ -2,21 +2,17 @@
 
 from __future__ import annotations
 
-# isort: off
-import exosim  # noqa: F401  (first: selects MuJoCo's EGL backend before mujoco is imported)
-
-# isort: on
 import math
-
-import mujoco
-import numpy as np
-import pytest
 
 from exosim.config import ImuNoiseConfig, SensorConfig
 from exosim.sensors.base import Sensor, check_period_fits_tick
 from exosim.sensors.encoders import ExoEncoders
 from exosim.sensors.imu import Imu
-from exosim.sensors.noise import VectorCorruptor, imu_corruptors, quantise, saturate
+from exosim.sensors.noise import VectorCorruptor, imu_corruptor, quantise, saturate
+
+import mujoco
+import numpy as np
+import pytest
 
 TICK = 0.002  # 500 Hz control loop
 
@@ -159,12 +155,21 @@ def test_saturation_and_quantisation_hand_computed():
 
 
 def test_ideal_noise_config_changes_nothing_but_saturation():
-    acc, gyro = imu_corruptors(ImuNoiseConfig.ideal(), 0.01)
+    imu = imu_corruptor(ImuNoiseConfig.ideal(), 0.01)  # [acc g, gyro deg/s]
     rng = np.random.default_rng(0)
-    v = np.array([0.123456789, -3.3, 15.9])
-    np.testing.assert_array_equal(acc(v, rng), v)
-    np.testing.assert_array_equal(acc(np.array([17.0, 0, 0]), rng), [16.0, 0, 0])
-    np.testing.assert_array_equal(gyro(np.array([-2001.0, 5, 0]), rng), [-2000.0, 5, 0])
+    v = np.array([0.123456789, -3.3, 15.9, 1999.9, -0.001, 123.456])
+    np.testing.assert_array_equal(imu(v, rng), v)
+    np.testing.assert_array_equal(
+        imu(np.array([17.0, 0, 0, -2001.0, 5, 0]), rng), [16.0, 0, 0, -2000.0, 5, 0]
+    )
+
+
+def test_default_imu_quantisation_per_channel():
+    imu = imu_corruptor(ImuNoiseConfig(), 0.01)
+    imu.noisy = False  # look at range + LSB alone
+    out = imu(np.array([20.0, 1.0, 0.0003, 2500.0, 100.0, -0.04]), np.random.default_rng(0))
+    lsb_g, lsb_dps = 16 / 32768, 2000 / 32768
+    np.testing.assert_array_equal(out, [16.0, 1.0, lsb_g, 2000.0, 1638 * lsb_dps, -lsb_dps])
 
 
 def test_white_noise_and_bias_walk_have_the_configured_statistics():

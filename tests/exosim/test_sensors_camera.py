@@ -9,16 +9,7 @@ s is s (the ray's optical-axis component is 1).
 
 from __future__ import annotations
 
-# isort: off
-import exosim  # noqa: F401  (first: selects MuJoCo's EGL backend before mujoco is imported)
-
-# isort: on
 import math
-
-import mujoco
-import numpy as np
-import pytest
-from dm_control import mjcf
 
 from exosim import conventions
 from exosim.config import SensorConfig
@@ -28,6 +19,11 @@ from exosim.sensors.camera import (
     configure_camera_intrinsics,
     forward_camera_xyaxes,
 )
+
+import mujoco
+import numpy as np
+import pytest
+from dm_control import mjcf
 
 S = 224
 FX = (S / 2) / math.tan(math.radians(43.5))

@@ -17,21 +17,17 @@ z posterior), where a body-frame vector (bx, by, bz) reads (bz, by, -bx).
 
 from __future__ import annotations
 
-# isort: off
-import exosim  # noqa: F401  (first: selects MuJoCo's EGL backend before mujoco is imported)
-
-# isort: on
 import math
+
+from exosim.config import SensorConfig
+from exosim.sensors.fusion import AngleKalman, FusionConfig
+from exosim.sensors.imu import STANDARD_GRAVITY, Imu, add_imu_sensors
 
 import mujoco
 import numpy as np
 import pytest
 from dm_control import mjcf
 from filterpy.kalman import KalmanFilter
-
-from exosim.config import SensorConfig
-from exosim.sensors.fusion import AngleKalman, FusionConfig
-from exosim.sensors.imu import STANDARD_GRAVITY, Imu, add_imu_sensors
 
 G = 9.81  # the model's gravity, m/s^2
 PX, PZ = 0.05, -0.2  # IMU site in the thigh frame, m
