@@ -27,10 +27,11 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from exosim.conventions import TERRAIN_LABELS, TIHK_LABEL
+
 import numpy as np
 from PIL import Image
 
-from exosim.conventions import TERRAIN_LABELS, TIHK_LABEL
 from forecaster.errors import DataError
 from forecaster.preprocess import AXES, IMU_NAMES
 

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from exosim.conventions import TERRAIN_LABELS
+
+import numpy as np
 
 
 def stride_rmse(pred_deg: np.ndarray, true_deg: np.ndarray) -> np.ndarray:

@@ -1,27 +1,28 @@
 """Synthetic datasets in the released layout, for tests and demos (no simulator needed).
 
-Each stride's thigh angle follows ``offset[terrain] + amp[subject] * sin(2 pi phase + phi)``
-(deg); its depth image (written at the start of the stride) shows a terrain-specific
-pattern, so the ensuing stride is predictable from ``image_next`` plus the previous
-stride's amplitude: a model can learn it, and a constant cannot.
+Each stride's thigh angle follows ``offset[terrain] + amp[subject] * cos(2 pi phase)``
+(deg, + = flexion); its depth image (written at the start of the stride) shows a
+terrain-specific pattern, so the ensuing stride is predictable from ``image_next`` (the
+offset) plus the previous stride's swing (the amplitude): a model can learn it, and
+neither a constant nor the last stride can.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from exosim.conventions import TERRAIN_LABELS
+
 import numpy as np
 
-from exosim.conventions import TERRAIN_LABELS
 from forecaster.data import SIDES, StrideRecord, StrideSignals, write_run
 
 OFFSET_DEG = {"LW": 10.0, "SA": 25.0, "SD": 0.0, "RA": 17.0, "RD": 5.0}  # mean thigh angle
-AMP_SCALE = {"LW": 1.0, "SA": 1.3, "SD": 0.8, "RA": 1.1, "RD": 0.9}
 
 
 def _signals(terrain: str, amp: float, n: int, rng: np.random.Generator) -> StrideSignals:
     phase = np.linspace(0.0, 1.0, n)
-    a = AMP_SCALE[terrain] * amp
+    a = amp
     thigh = OFFSET_DEG[terrain] + a * np.cos(2 * np.pi * phase)  # starts at an extremum
     dthigh = -a * 2 * np.pi * np.sin(2 * np.pi * phase) / (n / 100.0)  # deg/s at 100 Hz
     acc = rng.normal(0.0, 0.02, (3, 3, n))

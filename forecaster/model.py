@@ -216,7 +216,10 @@ class SFTIK(nn.Module):
             nn.Dropout(cfg.head_dropout),
             nn.Linear(cfg.head_hidden, cfg.out_samples),
         )
-        self.apply(_init_weights)
+        # Linear and conv layers keep torch's default init (uniform, bound 1/sqrt(fan_in)):
+        # token scales then follow the input scales, whatever the fan-in (the 3584-input
+        # image patch and the 190-input kinematic patch start on an equal footing; a timm-style
+        # std 0.02 init makes image tokens 10x larger and the kinematics hard to learn).
         # Start at the unit range's middle (0 deg), away from arcsin's infinite slope at 0 / 1.
         nn.init.constant_(self.head[-1].bias, 0.5)
         for p in (self.kin_embed, self.img_embed):
@@ -248,13 +251,6 @@ class SFTIK(nn.Module):
             parts += [self.stage1_i(t) for t in (ip, inx) if t is not None]
         x = self.stage2(torch.cat(parts, dim=1))  # (B, 38, D)
         return self.head(x.mean(dim=1))  # (B, 100)
-
-
-def _init_weights(m: nn.Module) -> None:
-    if isinstance(m, nn.Linear | nn.Conv2d):
-        nn.init.trunc_normal_(m.weight, std=0.02)
-        if m.bias is not None:
-            nn.init.zeros_(m.bias)
 
 
 def n_params(model: nn.Module) -> int:

@@ -26,10 +26,11 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from exosim.conventions import TERRAIN_LABELS
+
 import numpy as np
 import torch
 
-from exosim.conventions import TERRAIN_LABELS
 from forecaster.checkpoint import Checkpoint, build_from_checkpoint, load_checkpoint
 from forecaster.errors import CheckpointError, ConfigError, InputError
 from forecaster.preprocess import (
