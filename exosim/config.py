@@ -35,7 +35,7 @@ class ImuNoiseConfig:
     acc_white_g: float = 0.004
     gyro_white_dps: float = 0.15
     acc_bias_walk_g_per_sqrt_s: float = 2e-4
-    gyro_bias_walk_dps_per_sqrt_s: float = 0.01
+    gyro_bias_walk_dps_per_sqrt_s: float = 0.002  # MEMS gyros: ~1e-4..1e-3; kept conservative
     acc_range_g: float = 16.0  # saturation, +- (the paper's full range)
     gyro_range_dps: float = 2000.0  # saturation, +-
     acc_lsb_g: float = 16.0 / 32768  # 16-bit quantisation over the full range

@@ -36,14 +36,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mujoco
-import numpy as np
-from dm_control import mjcf
-
 from exosim import conventions as cv
 from exosim.config import ExoConfig
 from exosim.errors import ConfigError
 from exosim.humanoid import box_inertia, composite_inertia
+
+import mujoco
+import numpy as np
+from dm_control import mjcf
 
 HOUSING_SHARE = 0.30  # each motor housing's share of the belt mass (the ring gets the rest)
 HOUSING_RADIUS_M = 0.045  # motor housing: cylinder on the flexion axis, lateral to the hip
@@ -310,10 +310,9 @@ def cuff_force_by_id(data: mujoco.MjData, eq_id: int) -> np.ndarray:
     J_link - J_thigh, so its 3 world-frame rows of ``efc_force`` act +f on the link and -f
     on the thigh. Valid after ``mj_forward`` / ``mj_step`` (the forces of that step).
     """
-    rows = np.flatnonzero(
-        (data.efc_type[: data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
-        & (data.efc_id[: data.nefc] == eq_id)
-    )
+    # MuJoCo lays out equality rows first (data.ne of them): search only those.
+    ne = data.ne
+    rows = np.flatnonzero(data.efc_id[:ne] == eq_id)
     if rows.size == 0:
         return np.zeros(3)
     return -np.asarray(data.efc_force[rows], float)

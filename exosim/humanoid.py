@@ -56,12 +56,12 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-from dm_control import mjcf
-
 from exosim import conventions as cv
 from exosim.config import ExoConfig
 from exosim.subjects import Subject
+
+import numpy as np
+from dm_control import mjcf
 
 MODEL_DIR = Path(__file__).resolve().parents[1] / "models" / "mjcf"
 TEMPLATE = MODEL_DIR / "humanoid.xml"

@@ -34,10 +34,6 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Annotated, Any, Literal
 
-import numpy as np
-import yaml
-from pydantic import AfterValidator, BaseModel, ConfigDict, ValidationError, create_model
-
 from exosim.config import ExoConfig, ImuNoiseConfig, SensorConfig
 from exosim.errors import ScenarioError, SubjectError, TerrainError
 from exosim.subjects import (
@@ -62,6 +58,10 @@ from exosim.terrain import (
     random_route,
 )
 from exosim.terrain.route import ROUTE_BOUNDS
+
+import numpy as np
+import yaml
+from pydantic import AfterValidator, BaseModel, ConfigDict, ValidationError, create_model
 
 SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 TERRAIN_STREAM = 1  # SeedSequence spawn key of the random-terrain stream (the run uses 0)

@@ -18,10 +18,10 @@ import math
 import time
 from pathlib import Path
 
-import numpy as np
-
 from exosim import conventions as cv
 from exosim.io import save_figure, write_json
+
+import numpy as np
 
 DEFAULT_SCENARIO = "route"
 

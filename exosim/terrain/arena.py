@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import math
 
-from dm_control import mjcf
-
 from exosim.conventions import TERRAIN_GEOM_GROUP, TERRAIN_GEOM_PREFIX
 from exosim.terrain.route import RAMP_SLAB_M, Route
+
+from dm_control import mjcf
 
 P = TERRAIN_GEOM_PREFIX
 BURY_M = 0.10  # boxes reach this far below the ground plane (no visible seams)

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 from dataclasses import fields
 
-import numpy as np
-
 from exosim.errors import TerrainError
 from exosim.terrain.route import Route
 from exosim.terrain.segments import Level, RampDown, RampUp, Segment, StairsDown, StairsUp
+
+import numpy as np
 
 RISE_M = (0.15, 0.19)
 TREAD_M = (0.25, 0.32)

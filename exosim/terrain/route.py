@@ -21,8 +21,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, overload
 
-import numpy as np
-
 from exosim.errors import TerrainError
 from exosim.terrain.segments import (
     Bound,
@@ -33,6 +31,8 @@ from exosim.terrain.segments import (
     _Ramp,
     _Stairs,
 )
+
+import numpy as np
 
 if TYPE_CHECKING:
     from dm_control import mjcf

@@ -9,11 +9,6 @@ from __future__ import annotations
 
 import math
 
-import mujoco
-import numpy as np
-import pytest
-from dm_control import mjcf
-
 import exosim  # noqa: F401
 import exosim.exo as exo_mod
 from exosim import conventions as cv
@@ -29,6 +24,11 @@ from exosim.exo import (
 )
 from exosim.humanoid import build_humanoid, build_subject_model
 from exosim.subjects import get_subject
+
+import mujoco
+import numpy as np
+import pytest
+from dm_control import mjcf
 
 S01 = get_subject("S01")
 DT = 0.002

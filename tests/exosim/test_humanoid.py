@@ -9,11 +9,6 @@ from __future__ import annotations
 
 import math
 
-import mujoco
-import numpy as np
-import pytest
-from dm_control import mjcf
-
 import exosim  # noqa: F401  (selects the EGL backend)
 from exosim import conventions as cv
 from exosim.config import ExoConfig
@@ -28,6 +23,11 @@ from exosim.humanoid import (
     standing_pelvis_height,
 )
 from exosim.subjects import BUILTIN, custom_subject, get_subject
+
+import mujoco
+import numpy as np
+import pytest
+from dm_control import mjcf
 
 CONTACTS = FOOT_CONTACTS
 

@@ -7,8 +7,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 from exosim import cli
 from exosim.config import ExoConfig, ImuNoiseConfig, SensorConfig
 from exosim.errors import ScenarioError
@@ -21,6 +19,8 @@ from exosim.scenario import (
     stairs_ascent,
 )
 from exosim.terrain import Level, RampDown, RampUp, StairsDown, StairsUp
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 BAD = Path(__file__).parent / "bad_scenarios"

@@ -4,11 +4,6 @@ from __future__ import annotations
 
 import math
 
-import mujoco
-import numpy as np
-import pytest
-from dm_control import mjcf
-
 from exosim.conventions import TERRAIN_GEOM_GROUP, TERRAIN_GEOM_PREFIX
 from exosim.errors import TerrainError
 from exosim.terrain import (
@@ -21,6 +16,11 @@ from exosim.terrain import (
     random_route,
 )
 from exosim.terrain import random as rnd
+
+import mujoco
+import numpy as np
+import pytest
+from dm_control import mjcf
 
 SEEDS = (0, 1, 2, 3)
 

@@ -5,16 +5,16 @@ from __future__ import annotations
 from dataclasses import replace
 
 import exosim  # noqa: F401  (MUJOCO_GL before mujoco)
-import mujoco
-import numpy as np
-import pytest
-
 from exosim import conventions as cv
 from exosim.config import ExoConfig, SensorConfig
 from exosim.errors import ConfigError
 from exosim.scenario import load_scenario, scenario_from_dict
 from exosim.scripted import ScriptedDriver
 from exosim.world import Timing, World
+
+import mujoco
+import numpy as np
+import pytest
 
 
 @pytest.fixture(scope="module")
