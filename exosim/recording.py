@@ -14,10 +14,10 @@ from __future__ import annotations
 from collections import defaultdict
 from pathlib import Path
 
-import numpy as np
-
 from exosim.io import write_npz
 from exosim.world import Observation
+
+import numpy as np
 
 
 class RunLog:

@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from exosim import conventions as cv
+
 import mujoco
 import numpy as np
-
-from exosim import conventions as cv
 
 
 @dataclass(frozen=True)

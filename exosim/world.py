@@ -22,9 +22,6 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
-import mujoco
-import numpy as np
-
 import exosim  # noqa: F401  (MUJOCO_GL before mujoco renders)
 from exosim import conventions as cv
 from exosim.config import ExoConfig, SensorConfig
@@ -40,6 +37,9 @@ from exosim.humanoid import (
 from exosim.scenario import Scenario
 from exosim.sensors.camera import DepthCamera, DepthFrame, configure_camera_intrinsics
 from exosim.sensors.imu import ImuSample, add_imu_sensors, world_imus
+
+import mujoco
+import numpy as np
 
 START_X_M = -1.0  # the person starts standing here (on the level start apron)
 
