@@ -26,11 +26,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from exosim.conventions import SIDES, Side, side_sign
 from exosim.errors import TerrainError
 from exosim.subjects import Subject
+
+import numpy as np
 
 EDGE_MARGIN_M = 0.035  # keep every contact point this far from an edge (>= 3 cm asked)
 START_X_M = -1.0  # the person stands here (pelvis above the feet' reference points)
@@ -62,13 +62,14 @@ class LegGeometry:
     toe_fwd: float
     hip_width: float
     step_width: float
+    contact_inset: float  # heel/toe contact points lie this far inside the sole's ends
 
     @staticmethod
     def from_height(height_m: float) -> LegGeometry:
         """Geometry of a person ``height_m`` tall (thigh 0.245 h, shank 0.246 h, foot 0.152 h)."""
         h = float(height_m)
         foot = 0.152 * h
-        heel = 0.23 * foot  # ankle joint about a quarter of the foot ahead of the heel
+        heel = 0.22 * foot  # ankle joint ahead of the heel (as exosim.humanoid)
         return LegGeometry(
             thigh=0.245 * h,
             shank=0.246 * h,
@@ -79,6 +80,7 @@ class LegGeometry:
             toe_fwd=foot - heel,
             hip_width=0.095 * h,
             step_width=0.07 * h,
+            contact_inset=0.011 * h,  # the humanoid's contact sphere radius
         )
 
     @property

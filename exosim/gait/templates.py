@@ -38,11 +38,11 @@ from dataclasses import dataclass, replace
 from functools import cache
 from pathlib import Path
 
-import numpy as np
-from scipy.interpolate import CubicSpline
-
 from exosim.errors import TerrainError
 from exosim.gait.footsteps import DUTY, MHE_FRACTION
+
+import numpy as np
+from scipy.interpolate import CubicSpline
 
 N_HARMONICS = 10
 CHANNELS = (

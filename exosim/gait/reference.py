@@ -1,0 +1,740 @@
+"""Reference kinematics of the whole walk: every human joint and the pelvis, as smooth curves.
+
+Built once from a :class:`~exosim.gait.footsteps.FootstepPlan` and the per-terrain
+templates, then sampled cheaply at control rate (:meth:`ReferenceTrajectory.sample`).
+
+How the motion is made (world frame of :mod:`exosim.conventions`; x forward, z up)
+----------------------------------------------------------------------------------
+1. Phase per leg: piecewise linear in time through the planned events, 0 at MHE, the
+   template's contact phase at foot contact and its toe-off phase at toe off.
+2. Stance feet are fixed to their footsteps: a heel rocker after contact on level ground and
+   ramps (forefoot rocker on stair descent), flat, then a toe rocker up to toe off; the
+   pivot point never moves.
+3. Pelvis (mid-point of the hip joint centres, as in :mod:`exosim.humanoid`): forward
+   position through knots at each foot contact placed between the feet as the templates'
+   leg angles put it, smoothed; height so that the stance knee follows the template knee
+   (both stance legs blended through double support), i.e. the body rises one riser per
+   step on stairs and bobs twice per stride; tilt, list and yaw from the templates.
+4. Swing feet: the path the template's thigh and knee would give from the hip, warped by a
+   quintic Hermite so that it leaves and lands exactly on the footsteps (position, velocity
+   and acceleration), then lifted where needed to clear the terrain below it (stair
+   nosings by ``STAIR_CLEARANCE_M``).
+5. Closed-form 2-link leg IK (sagittal plane) from hip to ankle gives thigh and knee, the
+   foot pitch gives the ankle. So the template thigh pattern is kept where the geometry
+   allows and IK corrects only what the footholds demand.
+All channels are sampled on a 200 Hz grid and joined by cubic splines; ``sample`` evaluates
+the piecewise polynomials directly (a few microseconds).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from exosim import conventions as cv
+from exosim.gait.footsteps import Footstep, FootstepPlan, LegGeometry, plan_footsteps
+from exosim.gait.templates import Template, subject_template, template_for
+from exosim.subjects import Subject
+
+import numpy as np
+from scipy.interpolate import CubicSpline, PchipInterpolator
+from scipy.ndimage import gaussian_filter1d, minimum_filter1d
+
+GRID_DT_S = 0.005
+LEAD_FRACTION = 0.44  # at contact the leading ankle is at most this part of the step ahead
+_DEBUG: dict = {}
+STAIR_CLEARANCE_M = 0.05  # planned sole clearance over stair nosings (>= 3 cm asked)
+LEVEL_CLEARANCE_M = 0.02  # planned sole clearance over level ground and ramps
+STAND_KNEE_DEG = 2.0
+JOINT_NAMES = tuple(cv.human_joint_names())
+_J = {n: i for i, n in enumerate(JOINT_NAMES)}
+
+# Foot pitch relative to the surface at contact and at toe off, rad (+ = toes up), and the
+# durations of the contact rocker and of the push-off, fractions of the stride.
+_LAND = {"LW": 0.17, "RA": 0.10, "RD": 0.15, "SA": 0.0, "SD": -0.20}
+_TOE_OFF = {"LW": -0.95, "RA": -0.85, "RD": -0.80, "SA": -0.60, "SD": -0.50}
+_LAND_DUR = {"LW": 0.08, "RA": 0.08, "RD": 0.08, "SA": 0.0, "SD": 0.10}
+_PUSH_DUR = {"LW": 0.26, "RA": 0.26, "RD": 0.25, "SA": 0.22, "SD": 0.20}
+
+
+def smoothstep(u):
+    """Quintic 0 -> 1 on [0, 1] with zero first and second derivatives at both ends."""
+    u = np.clip(u, 0.0, 1.0)
+    return u**3 * (10 - 15 * u + 6 * u**2)
+
+
+def hermite5(u, p0, v0, a0, p1, v1, a1, T):
+    """Quintic Hermite at ``u`` in [0, 1] over duration T: positions, velocities (per s),
+    accelerations (per s^2) at both ends. Broadcasts over trailing dimensions of p."""
+    u = np.asarray(u)[:, None] if np.ndim(p0) else np.asarray(u)
+    u2, u3, u4, u5 = u * u, u**3, u**4, u**5
+    h0 = 1 - 10 * u3 + 15 * u4 - 6 * u5
+    h1 = u - 6 * u3 + 8 * u4 - 3 * u5
+    h2 = 0.5 * u2 - 1.5 * u3 + 1.5 * u4 - 0.5 * u5
+    h3 = 0.5 * u3 - u4 + 0.5 * u5
+    h4 = -4 * u3 + 7 * u4 - 3 * u5
+    h5 = 10 * u3 - 15 * u4 + 6 * u5
+    return h0 * p0 + h1 * T * v0 + h2 * T**2 * a0 + h3 * T**2 * a1 + h4 * T * v1 + h5 * p1
+
+
+def leg_fk(geo: LegGeometry, thigh, knee):
+    """Ankle minus hip (dx, dz), m, from world thigh angle and knee flexion, rad."""
+    sh = thigh - knee
+    dx = geo.thigh * np.sin(thigh) + geo.shank * np.sin(sh)
+    dz = -geo.thigh * np.cos(thigh) - geo.shank * np.cos(sh)
+    return dx, dz
+
+
+def leg_ik(geo: LegGeometry, dx, dz):
+    """(thigh, knee), rad, putting the ankle at (dx, dz) from the hip; knee flexed forward.
+
+    The distance is clipped into the reachable annulus (knee 0.5-170 deg).
+    """
+    L1, L2 = geo.thigh, geo.shank
+    d = np.hypot(dx, dz)
+    dmax = math.sqrt(L1**2 + L2**2 + 2 * L1 * L2 * math.cos(math.radians(0.5)))
+    dmin = math.sqrt(L1**2 + L2**2 + 2 * L1 * L2 * math.cos(math.radians(170.0)))
+    d = np.clip(d, dmin, dmax)
+    knee = np.pi - np.arccos(np.clip((L1**2 + L2**2 - d**2) / (2 * L1 * L2), -1, 1))
+    alpha = np.arccos(np.clip((L1**2 + d**2 - L2**2) / (2 * L1 * d), -1, 1))
+    return np.arctan2(dx, -dz) + alpha, knee
+
+
+def leg_reach(geo: LegGeometry, knee):
+    """Hip-to-ankle distance, m, at knee flexion ``knee`` (rad)."""
+    return np.sqrt(geo.thigh**2 + geo.shank**2 + 2 * geo.thigh * geo.shank * np.cos(knee))
+
+
+def sole_points(geo: LegGeometry, n: int = 7) -> np.ndarray:
+    """(n, 2) foot-frame (x, z) points along the sole from heel to toe, m."""
+    xs = np.linspace(-geo.heel_back, geo.toe_fwd, n)
+    return np.stack([xs, np.full(n, -geo.ankle_height)], axis=1)
+
+
+def foot_point(ankle_xz, pitch, local):
+    """World (x, z) of foot-frame point ``local`` (2,) for ankle positions (N, 2), pitch (N,)."""
+    c, s = np.cos(pitch), np.sin(pitch)
+    return np.stack(
+        [
+            ankle_xz[:, 0] + c * local[0] - s * local[1],
+            ankle_xz[:, 1] + s * local[0] + c * local[1],
+        ],
+        axis=1,
+    )
+
+
+@dataclass(frozen=True)
+class ReferenceState:
+    """Reference at time ``t`` (s), or at N times (leading dimension N) from ``sample_many``.
+
+    ``q``, ``qd``, ``qdd``: human joints in ``JOINT_NAMES`` order (conventions order), rad,
+    rad/s, rad/s^2. ``pelvis_pos``/``pelvis_vel``/``pelvis_acc``: the pelvis origin (mid-point
+    of the hip centres), m, world. ``pelvis_quat``: wxyz, world from pelvis (yaw-pitch-roll,
+    pitch + = anterior tilt). ``pelvis_angvel``: world frame, rad/s. ``phase``: [left, right]
+    in [0, 1), 0 = MHE. ``label``: stride terrain per leg. ``contact``: [left, right] planned
+    foot contact. ``ankle_pos``: (2, 3) planned ankle joint centres, m. ``thigh_deg``: thigh
+    angle per leg, deg, + = flexion.
+    """
+
+    t: float | np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    pelvis_pos: np.ndarray
+    pelvis_vel: np.ndarray
+    pelvis_acc: np.ndarray
+    pelvis_quat: np.ndarray
+    pelvis_angvel: np.ndarray
+    phase: np.ndarray
+    label: np.ndarray
+    contact: np.ndarray
+    ankle_pos: np.ndarray
+    thigh_deg: np.ndarray
+
+    def q_dict(self) -> dict[str, float]:
+        return {n: self.q[..., i] for i, n in enumerate(JOINT_NAMES)}
+
+
+# --- per-leg timelines -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Leg:
+    side: str
+    steps: tuple[Footstep, ...]
+    templates: tuple[Template, ...]
+    phase_t: np.ndarray  # knots of the unwrapped phase
+    phase_v: np.ndarray
+
+
+def _leg_timeline(plan: FootstepPlan, side: str, subject: Subject, rng) -> _Leg:
+    steps = tuple(plan.of_side(side))
+    amp = subject.style.amplitude_scale
+    var = subject.style.variability
+    geo = plan.geometry
+    temps = []
+    for f in steps:
+        jit = float(np.clip(rng.standard_normal(), -2.5, 2.5)) * var
+        if f.standing:
+            temps.append(template_for("LW"))
+            continue
+        inc = math.degrees(abs(f.pitch))
+        a = amp
+        if f.label in ("LW", "RA", "RD") and f.index >= 3:
+            # longer steps need larger leg excursions: scale by planned / template step
+            step = abs(f.x - plan.footsteps[f.index - 1].x)
+            a *= float(np.clip(step / template_step(geo, template_for(f.label, inc)), 0.92, 1.1))
+        temps.append(subject_template(f.label, inc, a, jit))
+    tk, vk = [], []
+    k = 0.0
+    for f, T in zip(steps, temps, strict=True):
+        if f.standing:
+            t_to = f.t_toe_off
+            tk += [0.0, t_to - 0.3, t_to]
+            vk += [0.0, 0.0, T.phase_to]
+            k = 0.0
+            continue
+        tk.append(f.t_contact)
+        vk.append(k + T.phase_hs)
+        if math.isfinite(f.t_mhe):
+            tk += [f.t_mhe, f.t_toe_off]
+            vk += [k + 1.0, k + 1.0 + T.phase_to]
+            k += 1.0
+        else:  # final stance: run on to MHE at the nominal rate, then hold
+            tk.append(f.t_contact + 0.5)
+            vk.append(k + 1.0)
+    tk.append(plan.t_end + 10.0)
+    vk.append(vk[-1])
+    return _Leg(side, steps, tuple(temps), np.array(tk), np.array(vk))
+
+
+def template_step(geo: LegGeometry, T: Template) -> float:
+    """Ankle-to-ankle step length, m, that template ``T`` implies at foot contact."""
+    th = np.radians([T.eval("thigh", T.phase_hs), T.eval("thigh", (T.phase_hs - 0.5) % 1)])
+    kn = np.radians([T.eval("knee", T.phase_hs), T.eval("knee", (T.phase_hs - 0.5) % 1)])
+    dx, _ = leg_fk(geo, th, kn)
+    return float(dx[0] - dx[1]) + 0.03  # + the trailing ankle's advance over the toe
+
+
+def _walk_weight(plan: FootstepPlan, t: np.ndarray) -> np.ndarray:
+    """0 in quiet standing, 1 while walking; smooth ramps at initiation and termination."""
+    fs = plan.footsteps
+    first_to = fs[0].t_toe_off
+    first_hs = fs[2].t_contact
+    last_hs, final_hs = fs[-2].t_contact, fs[-1].t_contact
+    up = smoothstep((t - (first_to - 0.35)) / (first_hs - first_to + 0.35))
+    down = 1.0 - smoothstep((t - last_hs) / (final_hs + 0.4 - last_hs))
+    return up * down
+
+
+def _template_channels(leg: _Leg, t: np.ndarray, g: np.ndarray) -> dict[str, np.ndarray]:
+    """Template channel values (deg) of one leg at times t, scaled by the walk weight g."""
+    out = {c: np.zeros_like(t) for c in template_for("LW").coef}
+    phi_u = np.interp(t, leg.phase_t, leg.phase_v)
+    for j, (f, T) in enumerate(zip(leg.steps, leg.templates, strict=True)):
+        t0 = f.t_contact if not f.standing else -1.0
+        m = (t >= t0) & (t < f.t_toe_off)
+        if m.any():
+            vals = T.eval_all(phi_u[m] % 1.0)
+            for c in out:
+                out[c][m] = vals[c]
+        if j + 1 < len(leg.steps) and math.isfinite(f.t_toe_off):
+            nxt, Tn = leg.steps[j + 1], leg.templates[j + 1]
+            m = (t >= f.t_toe_off) & (t < nxt.t_contact)
+            if m.any():
+                u = (t[m] - f.t_toe_off) / (nxt.t_contact - f.t_toe_off)
+                a = T.eval_all(T.phase_to + u * (T.phase_hs - T.phase_to))
+                b = Tn.eval_all(Tn.phase_to + u * (Tn.phase_hs - Tn.phase_to))
+                s = smoothstep(u)
+                for c in out:
+                    out[c][m] = (1 - s) * a[c] + s * b[c]
+    for c in out:
+        out[c] *= g
+    out["knee"] += (1 - g) * STAND_KNEE_DEG
+    return out
+
+
+def _rot(beta, x, z):
+    """Rotate foot-frame (x, z) by pitch beta (+ = toes up) into the world x-z plane."""
+    c, s = np.cos(beta), np.sin(beta)
+    return x * c - z * s, x * s + z * c
+
+
+def _stance_foot(plan: FootstepPlan, f: Footstep, t: np.ndarray):
+    """Ankle (N, 2) x-z and pitch (N,) of footstep ``f`` at stance times ``t``.
+
+    Contact rocker about the heel (forefoot on stair descent), flat, push-off about the toe
+    contact (the ball where the toe overhangs a nosing). The pivot point never moves.
+    """
+    geo = plan.geometry
+    ps, lab = f.pitch, f.label
+    stance = (f.t_toe_off - f.t_contact) if math.isfinite(f.t_toe_off) else 1.0
+    stride = stance / 0.62
+    x_ball = f.x + geo.ball_fwd
+    x_toe = f.x + geo.toe_fwd
+    toe_over = any(x_ball < e[0] < x_toe + 0.01 for e in plan.stair_edges)
+    front = geo.ball_fwd if toe_over else geo.toe_fwd - geo.contact_inset
+    heel = -geo.heel_back + geo.contact_inset
+    beta = np.full_like(t, ps)
+    pivot = np.zeros_like(t)
+    if not f.standing:
+        dl = _LAND_DUR[lab] * stride
+        land = _LAND[lab]
+        if dl > 0 and land != 0:
+            m = t < f.t_contact + dl
+            beta[m] = ps + land * (1 - smoothstep((t[m] - f.t_contact) / dl))
+            pivot[m] = heel if land > 0 else front
+    if math.isfinite(f.t_toe_off):
+        dp = min(_PUSH_DUR.get(lab, 0.2) * stride, 0.6 * stance)
+        m = t > f.t_toe_off - dp
+        # heel rise accelerating up to toe off (zero rate and acceleration at heel off)
+        tau = np.clip((t[m] - (f.t_toe_off - dp)) / dp, 0, 1)
+        beta[m] = ps + _TOE_OFF[lab] * tau**3 * (2.5 - 1.5 * tau)
+        pivot[m] = front
+    # pivot on the surface; ankle = pivot - R(beta) (px, -h_a)
+    pxw, pzw = _rot(ps, pivot, 0.0)
+    ax, az = _rot(beta, pivot, -geo.ankle_height)
+    ankle = np.stack([f.x + pxw - ax, f.z + pzw - az], axis=1)
+    return ankle, beta
+
+
+def _euler_matrix(yaw, pitch, roll):
+    """(N, 3, 3) world-from-pelvis rotation R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cy, sy, cp, sp, cr, sr = (np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch),
+                              np.cos(roll), np.sin(roll))  # fmt: skip
+    R = np.empty(np.shape(yaw) + (3, 3))
+    R[..., 0, 0] = cy * cp
+    R[..., 0, 1] = cy * sp * sr - sy * cr
+    R[..., 0, 2] = cy * sp * cr + sy * sr
+    R[..., 1, 0] = sy * cp
+    R[..., 1, 1] = sy * sp * sr + cy * cr
+    R[..., 1, 2] = sy * sp * cr - cy * sr
+    R[..., 2, 0] = -sp
+    R[..., 2, 1] = cp * sr
+    R[..., 2, 2] = cp * cr
+    return R
+
+
+def euler_to_quat(yaw, pitch, roll) -> np.ndarray:
+    """wxyz quaternion(s) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
+    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
+    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
+    return np.stack(
+        [cy * cp * cr + sy * sp * sr, cy * cp * sr - sy * sp * cr,
+         cy * sp * cr + sy * cp * sr, sy * cp * cr - cy * sp * sr], axis=-1,
+    )  # fmt: skip
+
+
+def _stance_weights(plan: FootstepPlan, t: np.ndarray) -> dict[str, np.ndarray]:
+    """How much each stance leg carries the pelvis height: 1 in single support, smooth
+    hand-over through double support, 0 in swing."""
+    fs = plan.footsteps
+    w = {s: np.zeros_like(t) for s in cv.SIDES}
+    for i, f in enumerate(fs):
+        t_on = f.t_contact
+        t_off = f.t_toe_off if math.isfinite(f.t_toe_off) else t[-1] + 1.0
+        m = (t >= t_on) & (t <= t_off)
+        up = np.ones(m.sum())
+        if not f.standing and i >= 1 and math.isfinite(fs[i - 1].t_toe_off):
+            up = smoothstep((t[m] - t_on) / max(fs[i - 1].t_toe_off - t_on, 1e-3))
+        down = np.ones(m.sum())
+        if math.isfinite(f.t_toe_off) and i + 1 < len(fs):
+            t_other = max(fs[i + 1].t_contact, t_on)
+            down = 1 - smoothstep((t[m] - t_other) / max(t_off - t_other, 1e-3))
+        w[f.side][m] = np.maximum(w[f.side][m], up * down)
+    return w
+
+
+def _lift_envelope(u: np.ndarray, deficit: np.ndarray, width: float = 0.2) -> np.ndarray:
+    """Smooth non-negative lift >= deficit (away from the ends), 0 with zero slope at u=0, 1."""
+    lift = np.zeros_like(u)
+    for uj, dj in zip(u[deficit > 0], deficit[deficit > 0], strict=True):
+        k = np.clip(1 - np.abs(u - uj) / width, 0, 1)
+        lift = np.maximum(lift, dj * smoothstep(k) * 1.0)
+    lift = gaussian_filter1d(lift, 2.0, mode="nearest") if len(u) > 5 else lift
+    window = smoothstep(u / 0.12) * smoothstep((1 - u) / 0.08)
+    return lift * window
+
+
+def _one_sided(v, h):
+    """Value, derivative and second derivative at the two ends from samples
+    ``[a, a+h, a+2h, b, b-h, b-2h]`` (rows), as (2, ...) arrays."""
+    P = v[[0, 3]]
+    V = np.stack([(-3 * v[0] + 4 * v[1] - v[2]) / (2 * h), (3 * v[3] - 4 * v[4] + v[5]) / (2 * h)])
+    A = np.stack([(v[0] - 2 * v[1] + v[2]) / h**2, (v[3] - 2 * v[4] + v[5]) / h**2])
+    return P, V, A
+
+
+def build_reference(
+    plan: FootstepPlan, route, subject: Subject, rng: np.random.Generator
+) -> ReferenceTrajectory:
+    """Reference kinematics for ``plan`` on ``route`` (the route's ``height_at`` is used to
+    clear the terrain under the swing foot). ``rng`` draws stride-to-stride amplitude
+    variation. Same inputs and rng state -> same reference."""
+    geo = plan.geometry
+    t = np.arange(0.0, plan.t_end + 1e-9, GRID_DT_S)
+    n = len(t)
+    g = _walk_weight(plan, t)
+    legs = {s: _leg_timeline(plan, s, subject, rng) for s in cv.SIDES}
+    ch = {s: _template_channels(legs[s], t, g) for s in cv.SIDES}
+    rad = {s: {c: np.radians(v) for c, v in ch[s].items()} for s in cv.SIDES}
+
+    # Stance feet.
+    ankle = {s: np.full((n, 2), np.nan) for s in cv.SIDES}
+    pitch = {s: np.full(n, np.nan) for s in cv.SIDES}
+    foot_y = {s: np.full(n, np.nan) for s in cv.SIDES}
+    contact = {s: np.zeros(n, bool) for s in cv.SIDES}
+    for f in plan.footsteps:
+        m = (t >= f.t_contact) & (t <= f.t_toe_off)
+        ankle[f.side][m], pitch[f.side][m] = _stance_foot(plan, f, t[m])
+        foot_y[f.side][m] = f.y
+        contact[f.side][m] = True
+    w = _stance_weights(plan, t)
+
+    # Pelvis orientation from the templates (both legs' curves combined).
+    tilt = 0.5 * (rad["left"]["pelvis_tilt"] + rad["right"]["pelvis_tilt"])
+    roll = 0.5 * (rad["left"]["pelvis_list"] - rad["right"]["pelvis_list"])
+    yaw = 0.5 * (rad["right"]["pelvis_yaw"] - rad["left"]["pelvis_yaw"])
+    trunk = 0.5 * (rad["left"]["trunk"] + rad["right"]["trunk"])
+    Rm = _euler_matrix(yaw, tilt, roll)
+    hip_off = {s: Rm[:, :, 1] * (cv.side_sign(s) * geo.hip_width / 2) for s in cv.SIDES}
+
+    # Pelvis forward position: knots at each contact, between the two feet.
+    fs = plan.footsteps
+    kt, kx = [0.0, fs[0].t_toe_off - 0.35], [fs[0].x, fs[0].x]
+    d_reach = leg_reach(geo, math.radians(3.0))
+    for i in range(2, len(fs) - 1):
+        f, trail = fs[i], fs[i - 1]
+        # the lead ankle lands ahead of the hip as far as the template's leg angles put it
+        T = legs[f.side].templates[legs[f.side].steps.index(f)]
+        th_l = math.radians(T.eval("thigh", T.phase_hs))
+        dxl, _ = leg_fk(geo, th_l, math.radians(T.eval("knee", T.phase_hs)))
+        a_l = _stance_foot(plan, f, np.array([f.t_contact]))[0][0]
+        a_t = trail.x - geo.ankle_height * math.sin(trail.pitch)
+        lead = min(dxl, LEAD_FRACTION * (a_l[0] - a_t)) if a_l[0] - a_t > 0.4 else dxl
+        xp = float(a_l[0] - np.clip(lead, 0.05, 0.9 * d_reach))
+        kt.append(f.t_contact)
+        kx.append(xp)
+    x_fin = 0.5 * (fs[-1].x + fs[-2].x)
+    kt += [fs[-1].t_contact + 0.4, plan.t_end]
+    kx += [x_fin, x_fin]
+    px = gaussian_filter1d(PchipInterpolator(kt, kx)(t), 0.04 / GRID_DT_S, mode="nearest")
+
+    # Pelvis height through knots: low at each foot contact (as high as both legs reach with
+    # the knee flexed >= 4 deg), high in mid single support (the stance knee at its template
+    # value); softly capped so every stance leg reaches its foot (knee >= ~2 deg).
+    d_hs = leg_reach(geo, math.radians(4.0))
+    z_stand = fs[0].z + geo.standing_hip_height
+    zt, zv = [0.0, fs[0].t_toe_off - 0.35], [z_stand, z_stand]
+    pel_x = PchipInterpolator(t, px)
+    for i in range(2, len(fs) - 1):
+        f, trail = fs[i], fs[i - 1]
+        tc = f.t_contact
+        a_l = _stance_foot(plan, f, np.array([tc]))[0][0]
+        a_t = _stance_foot(plan, trail, np.array([min(tc, trail.t_toe_off)]))[0][0]
+        hx = float(pel_x(tc))
+        z_hs = min(a[1] + math.sqrt(max(d_hs**2 - (hx - a[0]) ** 2, 0.04)) for a in (a_l, a_t))
+        zt.append(tc)
+        zv.append(z_hs - 0.005)
+        nxt = fs[i + 1].t_contact
+        t_mid = 0.5 * (min(trail.t_toe_off, nxt) + nxt)
+        a_m = _stance_foot(plan, f, np.array([t_mid]))[0][0]
+        jm = min(int(round(t_mid / GRID_DT_S)), n - 1)
+        d_t = leg_reach(geo, max(rad[f.side]["knee"][jm], math.radians(4.0)))
+        zt.append(t_mid)
+        zv.append(a_m[1] + math.sqrt(max(d_t**2 - (float(pel_x(t_mid)) - a_m[0]) ** 2, 0.04)))
+    z_end = fs[-1].z + geo.standing_hip_height
+    zt += [fs[-1].t_contact + 0.4, plan.t_end]
+    zv += [z_end, z_end]
+    zt, zv = np.array(zt), np.array(zv)
+    keep = np.concatenate([[True], np.diff(zt) > 0.02])
+    pz = PchipInterpolator(zt[keep], zv[keep])(t)
+    d_max = leg_reach(geo, math.radians(2.0))
+    cap = np.full(n, 5.0)
+    for s in cv.SIDES:
+        c = contact[s]
+        dx = px[c] + hip_off[s][c, 0] - ankle[s][c, 0]
+        zc = ankle[s][c, 1] + np.sqrt(np.maximum(d_max**2 - dx**2, 0.04)) - hip_off[s][c, 2]
+        cap[c] = np.minimum(cap[c], zc)
+    sig = 0.02 / GRID_DT_S
+    cap = gaussian_filter1d(
+        minimum_filter1d(cap, int(6 * sig) + 1, mode="nearest"), sig, mode="nearest"
+    )
+    pz = gaussian_filter1d(pz, 0.01 / GRID_DT_S, mode="nearest")
+    k = 0.003
+    pz = -k * np.logaddexp(-pz / k, -cap / k)  # smooth minimum
+    _DEBUG["pz_raw"], _DEBUG["cap"], _DEBUG["t"] = pz, cap, t
+    py = np.zeros(n)
+    for s in cv.SIDES:
+        c = contact[s]
+        py[c] += 0.3 * w[s][c] * foot_y[s][c]
+    py = gaussian_filter1d(
+        py / np.maximum(w["left"] + w["right"], 1e-6), 0.06 / GRID_DT_S, mode="nearest"
+    )
+    pel = np.stack([px, py, pz], axis=1)
+    hip = {s: pel + hip_off[s] for s in cv.SIDES}
+
+    # Stance legs by IK; swing legs as template + a joint-space quintic correction that
+    # meets the stance joint states (angle, rate, acceleration) at toe off and contact.
+    spl_hip = {s: CubicSpline(t, hip[s][:, [0, 2]]) for s in cv.SIDES}
+    TH = {s: np.zeros(n) for s in cv.SIDES}
+    KN = {s: np.zeros(n) for s in cv.SIDES}
+    DF = {s: np.zeros(n) for s in cv.SIDES}
+    h = 0.004
+    for s in cv.SIDES:
+        c = contact[s]
+        d = ankle[s][c] - hip[s][c][:, [0, 2]]
+        TH[s][c], KN[s][c] = leg_ik(geo, d[:, 0], d[:, 1])
+        DF[s][c] = pitch[s][c] - (TH[s][c] - KN[s][c])
+        leg = legs[s]
+
+        def stance_state(f, times, hip_of=spl_hip[s]):
+            a, b = _stance_foot(plan, f, times)
+            dd = a - hip_of(times)
+            th, kn = leg_ik(geo, dd[:, 0], dd[:, 1])
+            return np.stack([th, kn, b - (th - kn)], 1)
+
+        for j in range(len(leg.steps) - 1):
+            f0, f1 = leg.steps[j], leg.steps[j + 1]
+            if not math.isfinite(f0.t_toe_off):
+                continue
+            t_a, t_b = f0.t_toe_off, f1.t_contact
+            T = t_b - t_a
+            m = (t > t_a) & (t < t_b)
+            u = (t[m] - t_a) / T
+            th_t, kn_t = rad[s]["thigh"][m], rad[s]["knee"][m]
+            a_t = hip[s][m][:, [0, 2]] + np.stack(leg_fk(geo, th_t, kn_t), 1)
+            b_t = rad[s]["ankle"][m] + th_t - kn_t
+            # template foot path and pitch at the ends, from inside the swing
+            tt = np.array([t_a, t_a + h, t_a + 2 * h, t_b, t_b - h, t_b - 2 * h])
+            chs = _template_channels(leg, tt, np.interp(tt, t, g))
+            th, kn, an = (np.radians(chs[k]) for k in ("thigh", "knee", "ankle"))
+            ae = np.column_stack([spl_hip[s](tt) + np.stack(leg_fk(geo, th, kn), 1), an + th - kn])
+            P, V, A = _one_sided(ae, h)
+            # stance foot states at the ends, from inside the stances
+            sa = np.array([t_a, t_a - h, t_a - 2 * h, t_b, t_b + h, t_b + 2 * h])
+            fa = np.vstack([np.column_stack(_stance_foot(plan, f0, sa[:3])),
+                            np.column_stack(_stance_foot(plan, f1, sa[3:]))])  # fmt: skip
+            S, SV, SA = _one_sided(fa, -h)
+            D, DV, DA = S - P, SV - V, SA - A
+            corr = hermite5(u, D[0], DV[0], 0 * DA[0], D[1], DV[1], 0 * DA[1], T)
+            a_sw = a_t + corr[:, :2]
+            b_sw = b_t + corr[:, 2]
+            qs = np.zeros((len(u), 3))
+            dd = a_sw - hip[s][m][:, [0, 2]]
+            qs[:, 0], qs[:, 1] = leg_ik(geo, dd[:, 0], dd[:, 1])
+            qs[:, 2] = b_sw - (qs[:, 0] - qs[:, 1])
+            stairs = f0.label in ("SA", "SD") or f1.label in ("SA", "SD")
+            clear = STAIR_CLEARANCE_M if stairs else LEVEL_CLEARANCE_M
+            margin = clear * np.clip(np.minimum(u / 0.25, (1 - u) / 0.12), 0, 1)
+            pts = sole_points(geo)
+
+            def deficits(a_sw, b_sw, pts=pts, margin=margin):
+                out = np.zeros((len(pts), len(a_sw)))
+                for i, p in enumerate(pts):
+                    xz = foot_point(a_sw, b_sw, p)
+                    ground = np.max([route.height_at(xz[:, 0] + o) for o in (-0.02, 0, 0.02)], 0)
+                    out[i] = ground + margin - xz[:, 1]
+                return out
+
+            # a toe that digs in is first cured by pitching the foot up (ankle dorsiflexion),
+            # what remains by lifting the foot (hip and knee flexion)
+            dfc = deficits(a_sw, b_sw)
+            toe_def = np.maximum(dfc[-1] - np.maximum(dfc[0], 0), 0)
+            if toe_def.max() > 1e-4:
+                b_sw = b_sw + _lift_envelope(u, toe_def / (geo.toe_fwd + geo.heel_back) * 1.1)
+            for _ in range(3):
+                deficit = deficits(a_sw, b_sw).max(axis=0)
+                if deficit.max() < 1e-4:
+                    break
+                a_sw[:, 1] += _lift_envelope(u, deficit + 0.002)
+                _DEBUG.setdefault("lift", []).append((s, f1.index, float(deficit.max())))
+            dd = a_sw - hip[s][m][:, [0, 2]]
+            qs[:, 0], qs[:, 1] = leg_ik(geo, dd[:, 0], dd[:, 1])
+            qs[:, 2] = b_sw - (qs[:, 0] - qs[:, 1])
+            TH[s][m], KN[s][m], DF[s][m] = qs[:, 0], qs[:, 1], qs[:, 2]
+            ankle[s][m], pitch[s][m] = a_sw, b_sw
+            foot_y[s][m] = f0.y + (f1.y - f0.y) * smoothstep(u)
+
+    # Leg IK and the joint vector.
+    q = np.zeros((n, len(JOINT_NAMES)))
+    thigh_out = {}
+    for s in cv.SIDES:
+        sg = cv.side_sign(s)
+        th, kn = TH[s], KN[s]
+        thigh_out[s] = th
+        gam = np.arctan2(sg * (hip[s][:, 1] - foot_y[s]), hip[s][:, 2] - ankle[s][:, 1])
+        q[:, _J[cv.sided("hip_flex", s)]] = th + tilt
+        q[:, _J[cv.sided("knee", s)]] = kn
+        q[:, _J[cv.sided("ankle_flex", s)]] = DF[s]
+        q[:, _J[cv.sided("hip_add", s)]] = gam + sg * roll
+        q[:, _J[cv.sided("ankle_inv", s)]] = gam
+        q[:, _J[cv.sided("hip_rot", s)]] = sg * yaw
+        q[:, _J[cv.sided("shoulder_flex", s)]] = rad[s]["shoulder"]
+        q[:, _J[cv.sided("shoulder_abd", s)]] = math.radians(6.0)
+        q[:, _J[cv.sided("elbow", s)]] = rad[s]["elbow"] + (1 - g) * math.radians(5.0)
+    q[:, _J["lumbar_flex"]] = trunk - tilt
+    q[:, _J["lumbar_bend"]] = 0.8 * roll
+    q[:, _J["lumbar_rot"]] = -0.7 * yaw
+    return ReferenceTrajectory(
+        plan=plan,
+        t=t,
+        q=q,
+        pelvis=pel,
+        euler=np.stack([yaw, tilt, roll], axis=1),
+        ankle=np.stack(
+            [np.column_stack([ankle[s][:, 0], foot_y[s], ankle[s][:, 1]]) for s in cv.SIDES], 1
+        ),
+        thigh=np.stack([thigh_out[s] for s in cv.SIDES], 1),
+        legs=legs,
+    )
+
+
+class ReferenceTrajectory:
+    """Time-indexed reference of one walk; build with :func:`build_reference` or
+    :func:`reference_for_route`. Times are simulation seconds from the start of the walk."""
+
+    def __init__(self, plan, t, q, pelvis, euler, ankle, thigh, legs):
+        self.plan = plan
+        self.t0, self.dt = float(t[0]), float(t[1] - t[0])
+        self.t_end = float(t[-1])
+        self._n = len(t)
+        self._nq = q.shape[1]
+        data = np.column_stack([q, pelvis, euler, ankle.reshape(len(t), 6), thigh])
+        c = CubicSpline(t, data).c  # (4, n-1, m)
+        self._c = np.ascontiguousarray(np.transpose(c, (1, 0, 2)))  # (n-1, 4, m)
+        self._phase = {s: (legs[s].phase_t, legs[s].phase_v) for s in cv.SIDES}
+        self._contact = {}
+        self._mhe = {}
+        self._mhe_label = {}
+        for s in cv.SIDES:
+            st = legs[s].steps
+            on = np.array([f.t_contact for f in st])
+            off = np.array([f.t_toe_off for f in st])
+            self._contact[s] = (on, off)
+            mh = [(f.t_mhe, st[j + 1].label if j + 1 < len(st) else f.label)
+                  for j, f in enumerate(st) if math.isfinite(f.t_mhe)]  # fmt: skip
+            self._mhe[s] = np.array([m for m, _ in mh])
+            first = next((f.label for f in st if not f.standing), "LW")
+            self._mhe_label[s] = [first] + [lab for _, lab in mh]
+
+    @property
+    def events(self):
+        return self.plan.events
+
+    def mhe_times(self, side: str) -> np.ndarray:
+        """Planned maximum-hip-extension times of leg ``side``, s."""
+        return self._mhe[side]
+
+    def _eval(self, ts: np.ndarray):
+        idx = np.clip(((ts - self.t0) / self.dt).astype(int), 0, self._n - 2)
+        s = (ts - (self.t0 + idx * self.dt))[:, None]
+        c = self._c[idx]  # (N, 4, m)
+        v = ((c[:, 0] * s + c[:, 1]) * s + c[:, 2]) * s + c[:, 3]
+        d1 = (3 * c[:, 0] * s + 2 * c[:, 1]) * s + c[:, 2]
+        d2 = 6 * c[:, 0] * s + 2 * c[:, 1]
+        return v, d1, d2
+
+    def sample_many(self, ts) -> ReferenceState:
+        """The reference at times ``ts`` (s, shape (N,)); every field gets a leading N."""
+        ts = np.clip(np.asarray(ts, dtype=float).reshape(-1), self.t0, self.t_end)
+        v, d1, d2 = self._eval(ts)
+        nq = self._nq
+        e, ed = v[:, nq + 3 : nq + 6], d1[:, nq + 3 : nq + 6]
+        yaw, pit = e[:, 0], e[:, 1]
+        w = (
+            ed[:, [0]] * np.array([0.0, 0.0, 1.0])
+            + ed[:, [1]] * np.stack([-np.sin(yaw), np.cos(yaw), 0 * yaw], 1)
+            + ed[:, [2]]
+            * np.stack([np.cos(yaw) * np.cos(pit), np.sin(yaw) * np.cos(pit), -np.sin(pit)], 1)
+        )
+        phase, label, contact = [], [], []
+        for s in cv.SIDES:
+            pt, pv = self._phase[s]
+            phase.append(np.interp(ts, pt, pv) % 1.0)
+            k = np.searchsorted(self._mhe[s], ts, side="right")
+            label.append(np.array(self._mhe_label[s])[k])
+            on, off = self._contact[s]
+            j = np.searchsorted(on, ts, side="right") - 1
+            contact.append((j >= 0) & (ts <= off[np.maximum(j, 0)]))
+        return ReferenceState(
+            t=ts,
+            q=v[:, :nq],
+            qd=d1[:, :nq],
+            qdd=d2[:, :nq],
+            pelvis_pos=v[:, nq : nq + 3],
+            pelvis_vel=d1[:, nq : nq + 3],
+            pelvis_acc=d2[:, nq : nq + 3],
+            pelvis_quat=euler_to_quat(e[:, 0], e[:, 1], e[:, 2]),
+            pelvis_angvel=w,
+            phase=np.stack(phase, 1),
+            label=np.stack(label, 1),
+            contact=np.stack(contact, 1),
+            ankle_pos=v[:, nq + 6 : nq + 12].reshape(-1, 2, 3),
+            thigh_deg=np.degrees(v[:, nq + 12 : nq + 14]),
+        )
+
+    def sample(self, t: float) -> ReferenceState:
+        """The reference at time ``t`` (s): fields without the leading dimension."""
+        b = self.sample_many(np.array([t]))
+        return ReferenceState(
+            t=float(b.t[0]),
+            **{k: getattr(b, k)[0] for k in ReferenceState.__dataclass_fields__ if k != "t"},
+        )
+
+    def thigh_deg(self, side: str, ts) -> np.ndarray:
+        """Reference thigh angle of leg ``side`` at times ``ts``, deg (+ = flexion)."""
+        v, _, _ = self._eval(np.clip(np.asarray(ts, float).reshape(-1), self.t0, self.t_end))
+        return np.degrees(v[:, self._nq + 12 + cv.SIDES.index(side)])
+
+    def intended_thigh_next_stride(self, side: str, t: float) -> np.ndarray:
+        """The oracle forecast: thigh angle (deg) of the leg's next stride, (100,).
+
+        The stride from the first planned MHE at or after ``t`` to the MHE after it, sampled
+        at 100 points uniform in time (phase 0, 0.01, ..., 0.99). Near the end of the walk,
+        where no whole stride is left, the last stretch up to the end is sampled instead.
+        """
+        m = self._mhe[side]
+        k = int(np.searchsorted(m, t, side="left"))
+        if k + 1 < len(m):
+            a, b = m[k], m[k + 1]
+        else:
+            a, b = (m[-1] if len(m) else self.t0), self.t_end
+            a = min(a, b - 0.5)
+        return self.thigh_deg(side, a + (b - a) * np.arange(100) / 100.0)
+
+    def strides(self, side: str) -> list[tuple[float, float, str]]:
+        """(t_start, t_end, label) of every complete MHE-to-MHE stride of leg ``side``."""
+        m = self._mhe[side]
+        labs = self._mhe_label[side]
+        return [(float(m[i]), float(m[i + 1]), labs[i + 1]) for i in range(len(m) - 1)]
+
+
+def reference_for_route(route, subject: Subject, seed: int = 0) -> ReferenceTrajectory:
+    """Plan and build the reference of ``subject`` walking ``route`` from one seed."""
+    rng = np.random.default_rng(seed)
+    plan = plan_footsteps(route, subject, rng)
+    return build_reference(plan, route, subject, rng)
+
+
+def thigh_cycles(ref: ReferenceTrajectory) -> dict[str, np.ndarray]:
+    """Per terrain label: (K, 100) reference thigh cycles (deg) of every stride of both legs
+    whose stride label is that terrain and which is no transition stride."""
+    out: dict[str, list[np.ndarray]] = {}
+    for s in cv.SIDES:
+        strides = ref.strides(s)
+        for i, (a, b, lab) in enumerate(strides):
+            prev_lab = strides[i - 1][2] if i > 0 else None
+            nxt_lab = strides[i + 1][2] if i + 1 < len(strides) else None
+            if prev_lab != lab or nxt_lab != lab:
+                continue
+            out.setdefault(lab, []).append(ref.thigh_deg(s, a + (b - a) * np.arange(100) / 100))
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def thigh_stats(cycles: np.ndarray) -> dict[str, float]:
+    """Mean over strides of peak flexion, peak extension and range, deg."""
+    return {
+        "peak_flexion": float(cycles.max(axis=1).mean()),
+        "peak_extension": float(cycles.min(axis=1).mean()),
+        "range": float((cycles.max(axis=1) - cycles.min(axis=1)).mean()),
+    }
