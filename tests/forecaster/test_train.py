@@ -102,11 +102,14 @@ def test_cuda_without_a_gpu_is_a_clear_error(data, tmp_path):
 
 @pytest.mark.slow
 def test_small_model_overfits_64_strides(tmp_path):
-    write_fixture(tmp_path / "d", subjects=("S01", "S02"), strides=32, seed=1)
+    write_fixture(tmp_path / "d", subjects=("S01", "S02"), strides=32, seed=0)
     data = load_packed(tmp_path / "d")
     idx = np.flatnonzero(data.side == "left")[:64]
-    tcfg = TrainConfig(epochs=300, lr=3e-3, progress=False)
+    # 8 steps an epoch at 3e-3 (the paper's 2e-4 and batch 32 take far longer to memorise)
+    tcfg = TrainConfig(epochs=300, lr=3e-3, batch_size=8, progress=False)
     res = train(data, "sftik", "tiny", TINY, idx, idx, tmp_path / "run", tcfg)
     f = NeuralForecaster(build_from_checkpoint(load_checkpoint(res.best_path)), "tiny")
     err = f.predict_packed(data, idx) - data.target_deg[idx]
-    assert math.sqrt(float(np.mean(err**2))) < 1.0
+    rmse = math.sqrt(float(np.mean(err**2)))
+    print(f"overfit RMSE {rmse:.3f} deg")
+    assert rmse < 1.0
