@@ -151,3 +151,17 @@ def test_a_corrupt_png_and_a_missing_column_fail_clearly(fixture_copy, tmp_path)
 def test_no_dataset_fails_naming_the_folder(tmp_path):
     with pytest.raises(DataError, match="no ROOT/Sxx/rr"):
         load_packed(tmp_path)
+
+
+def test_color_frames_load_for_rgb_and_rgbd(tmp_path):
+    from forecaster.fixtures import write_fixture
+
+    write_fixture(tmp_path, subjects=("S01", "S02", "S03"), strides=3, color=True)
+    data = load_packed(tmp_path, color=True)
+    idx = np.arange(4)
+    rgbd = data.images(idx, "next", "rgbd")
+    assert rgbd.shape == (4, 4, 224, 224) and 0.0 <= rgbd.min() and rgbd.max() <= 1.0
+    np.testing.assert_array_equal(rgbd[:, :3], data.images(idx, "next", "rgb"))
+    np.testing.assert_array_equal(rgbd[:, 3:], data.images(idx, "next", "depth"))
+    with pytest.raises(DataError, match="needs color/ images"):
+        load_packed(tmp_path).images(idx, "next", "rgb")
