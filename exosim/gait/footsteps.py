@@ -33,6 +33,8 @@ from exosim.subjects import Subject
 import numpy as np
 
 EDGE_MARGIN_M = 0.035  # keep every contact point this far from an edge (>= 3 cm asked)
+RISER_GAP_M = 0.025  # heel contact this far from the riser wall behind (descent)
+TOE_RISER_GAP_M = 0.045  # toe contact this far from the next riser (ascent): room to lift
 START_X_M = -1.0  # the person stands here (pelvis above the feet' reference points)
 STAND_S = 0.8  # quiet standing before the first step, s
 END_STAND_S = 1.0  # quiet standing after the last step, s
@@ -229,30 +231,37 @@ def place_on_tread(
 ) -> float:
     """Reference-point x of a foot on the tread ``[x_back, x_front]`` (walking +x), m.
 
-    Ascent: a riser rises at ``x_front``; toe at least ``margin`` from it, ball at least
-    ``margin`` behind... ahead of the nosing at ``x_back``; the heel either on the tread or
-    overhanging the nosing by at least ``margin``; preferred toe 5 cm from the riser.
-    Descent: a riser rises behind at ``x_back``; heel at least ``margin`` from it, ball at
-    least ``margin`` before the nosing at ``x_front``; the toe either on the tread or
-    overhanging by at least ``margin``; preferred heel 4 cm from the riser.
+    Contact points: heel and toe contact spheres (``contact_inset`` inside the sole ends) and
+    the ball. The riser walls (one ``rise`` below their nosing) only need ``RISER_GAP_M``.
+    Ascent: a riser rises at ``x_front``; toe contact at least ``TOE_RISER_GAP_M`` from it,
+    ball at least ``margin`` ahead of the nosing at ``x_back``; the heel contact either on the
+    tread or overhanging the nosing by at least ``margin``; preferred toe contact 5 cm from
+    the riser. Descent: a riser rises behind at ``x_back``; heel contact ``RISER_GAP_M`` from
+    it, ball at least ``margin`` before the nosing at ``x_front``; the toe contact either
+    on the tread or overhanging by at least ``margin``; preferred heel contact 4 cm from the
+    riser.
     Chooses the admissible position closest to the preferred one (the least violation of the
     rules if none is admissible). Raises TerrainError if the tread is too short for the ball.
     """
     if x_front - x_back < 2 * margin + 0.02:
         raise TerrainError(f"tread {x_front - x_back:.3f} m is too short to stand on")
     cands = np.arange(x_back - geo.toe_fwd, x_front + geo.heel_back, 0.001)
-    heel, ball, toe = cands - geo.heel_back, cands + geo.ball_fwd, cands + geo.toe_fwd
+    r = geo.contact_inset  # heel and toe contacts are spheres this far inside the sole ends
+    heel, ball, toe = cands - geo.heel_back + r, cands + geo.ball_fwd, cands + geo.toe_fwd - r
     viol = np.maximum(0, x_back + margin - ball) + np.maximum(0, ball - (x_front - margin))
     if ascent:
-        viol += np.maximum(0, toe - (x_front - margin))
+        viol += np.maximum(0, toe - (x_front - TOE_RISER_GAP_M))
         viol += np.maximum(0, margin - np.abs(heel - x_back))
-        pref = x_front - 0.05 - geo.toe_fwd
+        pref = x_front - 0.05 + r - geo.toe_fwd
     else:
-        viol += np.maximum(0, x_back + margin - heel)
+        viol += np.maximum(0, x_back + RISER_GAP_M - heel)
         viol += np.maximum(0, margin - np.abs(toe - x_front))
-        pref = x_back + 0.04 + geo.heel_back
+        pref = x_back + 0.04 - r + geo.heel_back
     cost = viol * 1e3 + np.abs(cands - pref)
-    return float(cands[int(np.argmin(cost))])
+    k = int(np.argmin(cost))
+    if viol[k] > 0 and margin > 0.0305:  # too tight for this foot: accept the 3 cm minimum
+        return place_on_tread(geo, x_back, x_front, ascent, 0.0305)
+    return float(cands[k])
 
 
 def forbidden_intervals(geo: LegGeometry, edge_xs: list[float], margin: float) -> list:

@@ -28,6 +28,7 @@ the piecewise polynomials directly (a few microseconds).
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -42,7 +43,6 @@ from scipy.ndimage import gaussian_filter1d, minimum_filter1d
 
 GRID_DT_S = 0.005
 LEAD_FRACTION = 0.44  # at contact the leading ankle is at most this part of the step ahead
-_DEBUG: dict = {}
 STAIR_CLEARANCE_M = 0.05  # planned sole clearance over stair nosings (>= 3 cm asked)
 LEVEL_CLEARANCE_M = 0.02  # planned sole clearance over level ground and ramps
 STAND_KNEE_DEG = 2.0
@@ -269,7 +269,7 @@ def _stance_foot(plan: FootstepPlan, f: Footstep, t: np.ndarray):
     stance = (f.t_toe_off - f.t_contact) if math.isfinite(f.t_toe_off) else 1.0
     stride = stance / 0.62
     x_ball = f.x + geo.ball_fwd
-    x_toe = f.x + geo.toe_fwd
+    x_toe = f.x + geo.toe_fwd - geo.contact_inset
     toe_over = any(x_ball < e[0] < x_toe + 0.01 for e in plan.stair_edges)
     front = geo.ball_fwd if toe_over else geo.toe_fwd - geo.contact_inset
     heel = -geo.heel_back + geo.contact_inset
@@ -289,9 +289,11 @@ def _stance_foot(plan: FootstepPlan, f: Footstep, t: np.ndarray):
         tau = np.clip((t[m] - (f.t_toe_off - dp)) / dp, 0, 1)
         beta[m] = ps + _TOE_OFF[lab] * tau**3 * (2.5 - 1.5 * tau)
         pivot[m] = front
-    # pivot on the surface; ankle = pivot - R(beta) (px, -h_a)
-    pxw, pzw = _rot(ps, pivot, 0.0)
-    ax, az = _rot(beta, pivot, -geo.ankle_height)
+    # The pivot is the centre of a contact sphere (radius ``contact_inset``, its bottom on
+    # the surface when the foot is flat), so the sphere touches the same spot throughout.
+    r = geo.contact_inset
+    pxw, pzw = _rot(ps, pivot, r)
+    ax, az = _rot(beta, pivot, -geo.ankle_height + r)
     ankle = np.stack([f.x + pxw - ax, f.z + pzw - az], axis=1)
     return ankle, beta
 
@@ -462,7 +464,6 @@ def build_reference(
     pz = gaussian_filter1d(pz, 0.01 / GRID_DT_S, mode="nearest")
     k = 0.003
     pz = -k * np.logaddexp(-pz / k, -cap / k)  # smooth minimum
-    _DEBUG["pz_raw"], _DEBUG["cap"], _DEBUG["t"] = pz, cap, t
     py = np.zeros(n)
     for s in cv.SIDES:
         c = contact[s]
@@ -547,7 +548,6 @@ def build_reference(
                 if deficit.max() < 1e-4:
                     break
                 a_sw[:, 1] += _lift_envelope(u, deficit + 0.002)
-                _DEBUG.setdefault("lift", []).append((s, f1.index, float(deficit.max())))
             dd = a_sw - hip[s][m][:, [0, 2]]
             qs[:, 0], qs[:, 1] = leg_ik(geo, dd[:, 0], dd[:, 1])
             qs[:, 2] = b_sw - (qs[:, 0] - qs[:, 1])
@@ -616,6 +616,8 @@ class ReferenceTrajectory:
             self._mhe[s] = np.array([m for m, _ in mh])
             first = next((f.label for f in st if not f.standing), "LW")
             self._mhe_label[s] = [first] + [lab for _, lab in mh]
+        self._mhe_list = {s: list(self._mhe[s]) for s in cv.SIDES}
+        self._contact_list = {s: (list(a), list(b)) for s, (a, b) in self._contact.items()}
 
     @property
     def events(self):
@@ -675,10 +677,41 @@ class ReferenceTrajectory:
 
     def sample(self, t: float) -> ReferenceState:
         """The reference at time ``t`` (s): fields without the leading dimension."""
-        b = self.sample_many(np.array([t]))
+        t = min(max(float(t), self.t0), self.t_end)
+        i = min(int((t - self.t0) / self.dt), self._n - 2)
+        x = t - (self.t0 + i * self.dt)
+        c = self._c[i]  # (4, m)
+        v = ((c[0] * x + c[1]) * x + c[2]) * x + c[3]
+        d1 = (3 * c[0] * x + 2 * c[1]) * x + c[2]
+        d2 = 6 * c[0] * x + 2 * c[1]
+        nq = self._nq
+        yaw, pit, rol = v[nq + 3], v[nq + 4], v[nq + 5]
+        dy, dp, dr = d1[nq + 3], d1[nq + 4], d1[nq + 5]
+        cy, sy, cp, sp = math.cos(yaw), math.sin(yaw), math.cos(pit), math.sin(pit)
+        w = np.array([-dp * sy + dr * cy * cp, dp * cy + dr * sy * cp, dy - dr * sp])
+        phase, label, contact = np.empty(2), [], np.empty(2, bool)
+        for k, s in enumerate(cv.SIDES):
+            pt, pv = self._phase[s]
+            phase[k] = np.interp(t, pt, pv) % 1.0
+            label.append(self._mhe_label[s][bisect.bisect_right(self._mhe_list[s], t)])
+            on, off = self._contact_list[s]
+            j = bisect.bisect_right(on, t) - 1
+            contact[k] = j >= 0 and t <= off[max(j, 0)]
         return ReferenceState(
-            t=float(b.t[0]),
-            **{k: getattr(b, k)[0] for k in ReferenceState.__dataclass_fields__ if k != "t"},
+            t=t,
+            q=v[:nq],
+            qd=d1[:nq],
+            qdd=d2[:nq],
+            pelvis_pos=v[nq : nq + 3],
+            pelvis_vel=d1[nq : nq + 3],
+            pelvis_acc=d2[nq : nq + 3],
+            pelvis_quat=euler_to_quat(yaw, pit, rol),
+            pelvis_angvel=w,
+            phase=phase,
+            label=np.array(label),
+            contact=contact,
+            ankle_pos=v[nq + 6 : nq + 12].reshape(2, 3),
+            thigh_deg=np.degrees(v[nq + 12 : nq + 14]),
         )
 
     def thigh_deg(self, side: str, ts) -> np.ndarray:
@@ -738,3 +771,47 @@ def thigh_stats(cycles: np.ndarray) -> dict[str, float]:
         "peak_extension": float(cycles.min(axis=1).mean()),
         "range": float((cycles.max(axis=1) - cycles.min(axis=1)).mean()),
     }
+
+
+def plot_reference(ref: ReferenceTrajectory, path) -> dict[str, dict[str, float]]:
+    """PNG at ``path``: mean +- sd reference thigh cycle per terrain (phase 0 = MHE), the
+    template curve dashed, and the gait.md bands (peak flexion / extension) shaded.
+
+    Returns the per-terrain thigh statistics that were drawn (deg).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from exosim.gait.templates import THIGH_BANDS
+
+    import matplotlib.pyplot as plt
+
+    cyc = thigh_cycles(ref)
+    labels = [lab for lab in cv.TERRAIN_LABELS if lab in cyc]
+    fig, axes = plt.subplots(1, max(len(labels), 1), figsize=(3.2 * max(len(labels), 1), 3.2))
+    axes = np.atleast_1d(axes)
+    ph = np.arange(100)
+    stats = {}
+    for ax, lab in zip(axes, labels, strict=False):
+        c = cyc[lab]
+        m, sd = c.mean(0), c.std(0)
+        (fl, fh), (el, eh), _rng = THIGH_BANDS[lab]
+        ax.axhspan(fl, fh, color="tab:green", alpha=0.15, label="band: peak flexion")
+        ax.axhspan(el, eh, color="tab:blue", alpha=0.15, label="band: peak extension")
+        ax.fill_between(ph, m - sd, m + sd, color="k", alpha=0.2)
+        ax.plot(ph, m, "k", label=f"reference (n={len(c)})")
+        inc = 9.0 if lab in ("RA", "RD") else 0.0
+        ax.plot(ph, template_for(lab, inc).eval("thigh", ph / 100), "r--", lw=1, label="template")
+        st = thigh_stats(c)
+        stats[lab] = st
+        ax.set_title(
+            f"{lab}: {st['peak_flexion']:.0f}/{st['peak_extension']:.0f}/{st['range']:.0f}"
+        )
+        ax.set_xlabel("stride % from MHE")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("thigh angle, deg (+ flexion)")
+    axes[0].legend(fontsize=6, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return stats

@@ -1,0 +1,191 @@
+"""Footstep plan and templates: geometry checked against the route's own segment numbers and
+the literature bands of shared/reference/gait.md, not against the planner's internals."""
+
+from __future__ import annotations
+
+from exosim.gait import plan_footsteps
+from exosim.gait.templates import THIGH_BANDS, template_for
+from exosim.subjects import get_subject
+from exosim.terrain import Level, RampDown, RampUp, Route, StairsDown, StairsUp
+
+import numpy as np
+import pytest
+
+MARGIN = 0.03  # no contact point within 3 cm of an edge
+
+
+def foot_points(height_m: float, x_ref: float) -> tuple[float, float, float]:
+    """Contact points x: heel sphere, ball, toe sphere, from de Leva's foot length (0.152 h),
+    the ankle 22 % of it ahead of the heel, contact spheres of radius 0.011 h at the sole
+    ends (as exosim.humanoid) and the ball at 73 % of the foot."""
+    L, r = 0.152 * height_m, 0.011 * height_m
+    heel = x_ref - 0.22 * L
+    return heel + r, heel + 0.73 * L, heel + L - r
+
+
+STAIRS = Route(
+    (Level(3.0), StairsUp(6, 0.17, 0.28), Level(2.5), StairsDown(7, 0.16, 0.30), Level(3.0))
+)
+MIXED = Route((Level(3.0), RampUp(8.0, 4.0), Level(2.0), RampDown(10.0, 4.0), Level(3.0)))
+
+
+def treads(route):
+    out = []
+    x = 0.0
+    for seg in route.segments:
+        if isinstance(seg, StairsUp | StairsDown):
+            asc = isinstance(seg, StairsUp)
+            out += [(x + i * seg.tread, x + (i + 1) * seg.tread, asc) for i in range(seg.steps)]
+        x += seg.length
+    return out
+
+
+@pytest.fixture(scope="module", params=["S01", "S06", "S07"])
+def stair_plan(request):
+    sub = get_subject(request.param)
+    return sub, plan_footsteps(STAIRS, sub, np.random.default_rng(3))
+
+
+def test_one_foot_per_tread_alternating(stair_plan):
+    sub, plan = stair_plan
+    sides = [f.side for f in plan.footsteps]
+    assert all(a != b for a, b in zip(sides[:-1], sides[1:], strict=True))
+    for a, b, _asc in treads(STAIRS):
+        balls = [foot_points(sub.height_m, f.x)[1] for f in plan.footsteps]
+        assert sum(a <= x <= b for x in balls) == 1, (a, b)
+
+
+def test_feet_fully_on_treads(stair_plan):
+    sub, plan = stair_plan
+    for a, b, asc in treads(STAIRS):
+        (f,) = [f for f in plan.footsteps if a <= foot_points(sub.height_m, f.x)[1] <= b]
+        heel, ball, toe = foot_points(sub.height_m, f.x)
+        assert a + MARGIN <= ball <= b - MARGIN
+        if asc:  # toe clear of the next riser; heel on the tread or hanging off by >= 3 cm
+            assert toe <= b - 0.02
+            assert abs(heel - a) >= MARGIN - 1e-9
+            assert a - heel <= 0.35 * (toe - heel)  # at most about a third of the foot
+        else:  # heel clear of the riser behind; toe on the tread or over the nosing
+            assert heel >= a + 0.02
+            assert abs(toe - b) >= MARGIN - 1e-9
+        assert f.label == ("SA" if asc else "SD")
+
+
+@pytest.mark.parametrize("route", [STAIRS, MIXED], ids=["stairs", "ramps"])
+def test_no_foot_near_an_edge(route):
+    sub = get_subject("S03")
+    plan = plan_footsteps(route, sub, np.random.default_rng(1))
+    edges = np.vstack([route.stair_edges, route.ramp_ends])  # [x, z]
+    on_tread = [(a, b) for a, b, _ in treads(route)]
+    for f in plan.footsteps:
+        heel, ball, toe = foot_points(sub.height_m, f.x)
+        for xe, ze in edges:
+            for p in (heel, ball, toe):  # distance in the sagittal plane, sole level
+                assert np.hypot(p - xe, route.height_at(p) - ze) >= MARGIN - 1e-6, (f.index, p)
+        edges_x = edges[:, 0]
+        if not any(a <= ball <= b for a, b in on_tread):  # level / ramp: no edge under the foot
+            assert not any(heel - MARGIN < e < toe + MARGIN for e in edges_x), f.index
+
+
+@pytest.mark.parametrize("sid", ["S01", "S07", "S10"])
+def test_level_speed_and_cadence(sid):
+    sub = get_subject(sid)
+    plan = plan_footsteps(Route((Level(25.0),)), sub, np.random.default_rng(0))
+    fs = [f for f in plan.footsteps if not f.standing][4:-4]  # steady state
+    dist = fs[-1].x - fs[0].x
+    dur = fs[-1].t_contact - fs[0].t_contact
+    assert dist / dur == pytest.approx(sub.style.level_speed_mps, rel=0.05)
+    cadence = 60.0 * (len(fs) - 1) / dur
+    assert 100 <= cadence <= 125  # healthy adults, steps/min
+
+
+def test_stair_stride_time(stair_plan):
+    _, plan = stair_plan
+    fs = plan.footsteps
+    for i in range(len(fs) - 2):
+        if fs[i].label in ("SA", "SD") and fs[i + 2].label == fs[i].label:
+            assert 1.1 <= fs[i + 2].t_contact - fs[i].t_contact <= 1.4 * 1.1  # + variability
+
+
+def test_ramp_cadence():
+    sub = get_subject("S05")
+    route = Route((Level(2.0), RampUp(9.0, 12.0), Level(2.0), RampDown(9.0, 12.0), Level(2.0)))
+    plan = plan_footsteps(route, sub, np.random.default_rng(0))
+    for lab, hz in (("RA", 0.92), ("RD", 0.99)):
+        fs = [f for f in plan.footsteps if f.label == lab and not f.transition][1:-1]
+        stride = 2 * (fs[-1].t_contact - fs[0].t_contact) / (len(fs) - 1)
+        assert 1 / stride == pytest.approx(hz, rel=0.06)
+
+
+def test_events_per_leg_in_order(stair_plan):
+    _, plan = stair_plan
+    for side in ("left", "right"):
+        ev = sorted((e for e in plan.events if e.side == side), key=lambda e: e.t)
+        kinds = [e.kind for e in ev]
+        for a, b in zip(kinds[:-1], kinds[1:], strict=True):
+            assert (a, b) in {("HS", "MHE"), ("MHE", "TO"), ("TO", "HS")}, kinds
+        for f in plan.of_side(side):
+            if not f.standing and np.isfinite(f.t_toe_off):
+                assert f.t_contact < f.t_mhe < f.t_toe_off
+
+
+def test_same_seed_same_plan_other_seed_differs():
+    sub = get_subject("S02")
+    a = plan_footsteps(STAIRS, sub, np.random.default_rng(7))
+    b = plan_footsteps(STAIRS, sub, np.random.default_rng(7))
+    c = plan_footsteps(STAIRS, sub, np.random.default_rng(8))
+    assert a == b
+    ta = np.diff([f.t_contact for f in a.footsteps[2:]])
+    tc = np.diff([f.t_contact for f in c.footsteps[2:]])
+    n = min(len(ta), len(tc))
+    rel = np.abs(ta[:n] - tc[:n]) / ta[:n]
+    assert 0.005 < rel.mean() < 0.1  # a few percent
+
+
+# --- templates ----------------------------------------------------------------------------
+CASES = [("LW", 0), ("SA", 0), ("SD", 0), ("RA", 5), ("RA", 9), ("RA", 13), ("RD", 5),
+         ("RD", 9), ("RD", 13)]  # fmt: skip
+
+
+@pytest.mark.parametrize("label,inc", CASES)
+@pytest.mark.parametrize("amp", [0.96, 1.0, 1.04])
+def test_template_thigh_in_bands(label, inc, amp):
+    t = template_for(label, inc).scaled(amp)
+    th = t.eval("thigh", np.arange(1000) / 1000)
+    (fl, fh), (el, eh), (rl, rh) = THIGH_BANDS[label]
+    assert fl + 1 <= th.max() <= fh - 1
+    assert el + 1 <= th.min() <= eh - 1
+    assert rl + 1 <= th.max() - th.min() <= rh - 1
+    k = int(np.argmin(th))
+    assert min(k, 1000 - k) <= 30  # the minimum (MHE) at phase 0 within 3 %
+
+
+def test_template_orderings():
+    st = {lab: template_for(lab, 9.0 if lab[0] == "R" else 0.0).thigh_stats() for lab in
+          ("LW", "SA", "SD", "RA", "RD")}  # fmt: skip
+    assert st["SA"][0] > st["RA"][0] > st["LW"][0] > st["RD"][0]
+    assert st["SA"][2] > st["LW"][2] > st["SD"][2]
+
+
+def test_template_events_and_knee():
+    sa, sd, lw = template_for("SA"), template_for("SD"), template_for("LW")
+    # Bovi 2011: SA thigh peaks near foot contact, SD knee flexes deeply for the step down
+    assert abs(sa.eval("thigh", sa.phase_hs) - sa.thigh_stats()[0]) < 3
+    assert sd.eval("knee", np.linspace(0, 1, 200)).max() > 80
+    assert sd.eval("ankle", sd.phase_hs) < -10  # forefoot landing: plantarflexed
+    assert lw.eval("ankle", lw.phase_hs) > -5  # heel strike
+    assert lw.phase_to == pytest.approx(0.61 - 0.52, abs=0.01)
+
+
+def test_lw_template_matches_myoassist():
+    from pathlib import Path
+
+    p = Path("/work/shared/reference/gait-data/myoassist_ref_kinematics_radians.csv")
+    if not p.exists():
+        pytest.skip("shared reference data not present")
+    d = np.loadtxt(p, delimiter=",")
+    hip = np.degrees(np.pi - d[:, 1])  # README: hip flexion = pi - col (left)
+    i0 = int(np.argmin(hip))
+    hip = np.roll(hip, -i0)
+    t = template_for("LW").eval("thigh", np.arange(100) / 100)
+    assert np.sqrt(np.mean((t - hip) ** 2)) < 1.0

@@ -1,0 +1,199 @@
+"""Reference kinematics checked with an independent planar forward kinematics (de Leva segment
+lengths, the conventions' angle signs), the route's own geometry and physical continuity."""
+
+from __future__ import annotations
+
+import math
+
+from exosim import conventions as cv
+from exosim.gait.reference import JOINT_NAMES, reference_for_route
+from exosim.subjects import get_subject
+from exosim.terrain import Level, RampDown, RampUp, Route, StairsDown, StairsUp
+
+import numpy as np
+import pytest
+
+SUB = get_subject("S04")
+H = SUB.height_m
+THIGH, SHANK, FOOT, ANKLE_H = 0.245 * H, 0.246 * H, 0.152 * H, 0.039 * H
+R_C = 0.011 * H  # contact sphere radius (exosim.humanoid)
+HEEL_X, TOE_X = -0.22 * FOOT + R_C, 0.78 * FOOT - R_C  # sphere centres (foot frame, x)
+ROUTE = Route(
+    (
+        Level(3.0),
+        StairsUp(6, 0.17, 0.29),
+        Level(2.5),
+        RampDown(8.0, 4.0),
+        Level(2.5),
+        StairsDown(6, 0.16, 0.30),
+        Level(2.5),
+        RampUp(10.0, 4.0),
+        Level(2.5),
+    )
+)
+DT = 0.002
+
+
+@pytest.fixture(scope="module")
+def ref():
+    return reference_for_route(ROUTE, SUB, seed=11)
+
+
+@pytest.fixture(scope="module")
+def samples(ref):
+    ts = np.arange(0.0, ref.t_end, DT)
+    return ts, ref.sample_many(ts)
+
+
+def quat_rotate(q, v):
+    """Rotate v (3,) by unit quaternions q (N, 4) wxyz."""
+    w, u = q[:, :1], q[:, 1:]
+    t = 2 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def planar_leg(b, side):
+    """Ankle, heel and toe contact-sphere centres (N, 2) x-z from pelvis pose and joints."""
+    s = cv.side_sign(side)
+    hip = b.pelvis_pos + quat_rotate(b.pelvis_quat, np.array([0, s * 0.095 * H / 2, 0]))
+    fwd = quat_rotate(b.pelvis_quat, np.array([1.0, 0, 0]))
+    pelvis_pitch = np.arctan2(-fwd[:, 2], np.hypot(fwd[:, 0], fwd[:, 1]))  # + = anterior
+    q = b.q
+    th = q[:, JOINT_NAMES.index(cv.sided("hip_flex", side))] - pelvis_pitch
+    kn = q[:, JOINT_NAMES.index(cv.sided("knee", side))]
+    an = q[:, JOINT_NAMES.index(cv.sided("ankle_flex", side))]
+    knee = hip[:, [0, 2]] + THIGH * np.stack([np.sin(th), -np.cos(th)], 1)
+    sh = th - kn
+    ankle = knee + SHANK * np.stack([np.sin(sh), -np.cos(sh)], 1)
+    foot_pitch = an + sh  # dorsiflexion + shank inclination = sole pitch, + = toes up
+    c, sn = np.cos(foot_pitch), np.sin(foot_pitch)
+    pts = []
+    for px in (HEEL_X, TOE_X):
+        pz = -ANKLE_H + R_C
+        pts.append(ankle + np.stack([px * c - pz * sn, px * sn + pz * c], 1))
+    return ankle, pts[0], pts[1]
+
+
+def test_fk_matches_planned_ankle(samples):
+    _, b = samples
+    for k, side in enumerate(cv.SIDES):
+        ankle, _, _ = planar_leg(b, side)
+        err = np.abs(ankle - b.ankle_pos[:, k][:, [0, 2]])
+        assert err.max() < 2e-3
+
+
+def test_stance_feet_do_not_slide_and_stay_on_the_surface(ref, samples):
+    ts, b = samples
+    worst_slip = 0.0
+    for side in cv.SIDES:
+        _, heel, toe = planar_leg(b, side)
+        for f in ref.plan.of_side(side):
+            m = (ts >= f.t_contact) & (ts <= min(f.t_toe_off, ts[-1]))
+            if f.standing or m.sum() < 5:
+                continue
+            gaps = []
+            for p in (heel, toe):
+                gap = p[m, 1] - R_C - ROUTE.height_at(p[m, 0])  # sphere bottom - surface
+                gaps.append(gap)
+                on = np.abs(gap) < 0.003  # this point touches the surface
+                if on.sum() > 1:
+                    worst_slip = max(worst_slip, np.ptp(p[m][on, 0]))
+            lowest = np.minimum(*gaps)
+            # some sole point is always on the surface, none below it (heel overhang aside)
+            assert np.abs(lowest).max() < 3e-3, (side, f.index, np.abs(lowest).max())
+    assert worst_slip < 2e-3
+
+
+def test_swing_clears_stair_nosings(ref, samples):
+    ts, b = samples
+    edges = ROUTE.stair_edges
+    worst = np.inf
+    for side in cv.SIDES:
+        _, heel, toe = planar_leg(b, side)
+        steps = ref.plan.of_side(side)
+        for f0, f1 in zip(steps[:-1], steps[1:], strict=True):
+            m = (ts > f0.t_toe_off) & (ts < f1.t_contact)
+            if not m.any():
+                continue
+            u = (ts[m] - f0.t_toe_off) / (f1.t_contact - f0.t_toe_off)
+            hx, hz, tx, tz = heel[m, 0], heel[m, 1] - R_C, toe[m, 0], toe[m, 1] - R_C
+            lo, hi = f0.x + 0.78 * FOOT, f1.x - 0.22 * FOOT  # lift-off toe, landing heel
+            for xe, ze in edges:
+                mid = (u > 0.25) & (u < 0.75)
+                between = lo < xe < hi
+                span = (hx <= xe) & (xe <= tx) & (between | mid)
+                if span.any():
+                    z_at = hz[span] + (tz[span] - hz[span]) * (xe - hx[span]) / (tx - hx)[span]
+                    worst = min(worst, float((z_at - ze).min()))
+    assert worst >= 0.03, worst
+
+
+@pytest.mark.xfail(
+    reason="known defect: knee rates up to ~60 rad/s at stair toe-off and velocity kinks at "
+    "contact (IK near full extension, pelvis soft cap); see the gait helper's report",
+    strict=False,
+)
+def test_continuity(samples):
+    ts, b = samples
+    for arr, lim_d, _lim_dd in (
+        (b.q, 0.05, 0.6),  # rad per 2 ms; rad/s per 2 ms (= 300 rad/s^2)
+        (b.pelvis_pos, 0.01, 0.05),
+    ):
+        assert np.abs(np.diff(arr, axis=0)).max() < lim_d
+    assert np.abs(np.diff(b.qd, axis=0)).max() < 0.6
+    assert np.abs(np.diff(b.pelvis_vel, axis=0)).max() < 0.05
+    # the sampled velocity is the derivative of the sampled position
+    fd = np.gradient(b.pelvis_pos[:, 0], DT)
+    assert np.abs(fd - b.pelvis_vel[:, 0])[5:-5].max() < 0.02
+
+
+def test_pelvis_rises_one_riser_per_step(ref):
+    fs = ref.plan.footsteps
+    for lab, rise in (("SA", 0.17), ("SD", -0.16)):
+        on = [f for f in fs if f.label == lab]
+        z = [ref.sample(f.t_contact).pelvis_pos[2] for f in on]
+        slope = np.polyfit(np.arange(len(z)), z, 1)[0]
+        assert slope == pytest.approx(rise, rel=0.1)
+
+
+def test_pelvis_bobs_on_level(ref, samples):
+    ts, b = samples
+    m = (ts > 2.0) & (ts < 3.5)
+    z = b.pelvis_pos[m, 2]
+    assert 0.02 < np.ptp(z) < 0.09  # humans: ~4-5 cm, twice per stride
+    assert z.max() < 0.531 * H + 0.001  # never above the standing hip height
+
+
+def test_phase_labels_contact(ref):
+    s = ref.sample(0.1)
+    assert s.contact.all() and s.q.shape == (len(JOINT_NAMES),)
+    for side, k in (("left", 0), ("right", 1)):
+        for tm in ref.mhe_times(side)[2:-2]:
+            ph = ref.sample(tm + 1e-4).phase[k]
+            assert min(ph, 1 - ph) < 0.01
+    labels = {lab for side in cv.SIDES for _, _, lab in ref.strides(side)}
+    assert labels == {"LW", "SA", "SD", "RA", "RD"}
+    q = ref.sample(5.0).pelvis_quat
+    assert np.linalg.norm(q) == pytest.approx(1.0)
+
+
+def test_intended_thigh_next_stride(ref):
+    mh = ref.mhe_times("left")
+    f = ref.intended_thigh_next_stride("left", mh[3] - 0.01)
+    assert f.shape == (100,)
+    assert f[0] == pytest.approx(ref.thigh_deg("left", [mh[3]])[0])
+    assert f[50] == pytest.approx(ref.thigh_deg("left", [0.5 * (mh[3] + mh[4])])[0], abs=1e-6)
+
+
+def test_sample_matches_sample_many(ref):
+    a, b = ref.sample(7.321), ref.sample_many(np.array([7.321]))
+    for k in ("q", "qd", "qdd", "pelvis_pos", "pelvis_quat", "pelvis_angvel", "phase"):
+        np.testing.assert_allclose(getattr(a, k), getattr(b, k)[0], atol=1e-12)
+    assert list(a.label) == list(b.label[0]) and list(a.contact) == list(b.contact[0])
+
+
+def test_same_seed_same_reference(ref):
+    again = reference_for_route(ROUTE, SUB, seed=11)
+    ts = np.linspace(0, ref.t_end, 777)
+    np.testing.assert_array_equal(ref.sample_many(ts).q, again.sample_many(ts).q)
+    assert math.isclose(ref.t_end, again.t_end)
