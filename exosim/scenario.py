@@ -78,6 +78,7 @@ class Scenario:
     route: Route
     exo: ExoConfig | None = field(default_factory=ExoConfig)
     sensors: SensorConfig = field(default_factory=SensorConfig)
+    scenery: bool = False  # walls and handrails the camera sees (they also collide)
     source: str = "<python>"
     extras: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
 
@@ -475,6 +476,7 @@ SECTIONS: dict[str, Parser] = {
     "terrain": _parse_terrain,
     "exo": _parse_exo,
     "sensors": _parse_sensors,
+    "scenery": _scalar("scenery", bool, None, False),
 }
 # Sections that fill Scenario's own fields ("route" and "terrain" together make its Route);
 # any later section's parsed value goes to Scenario.extras under its name.
@@ -505,7 +507,9 @@ def _parse(data: Any, source: str, stem: str, lines: dict[str, int]) -> Scenario
         ctx[key] = parse(data.get(key, _MISSING), ctx, out)
     if out.items:
         raise ScenarioError(source, [_with_line(p, m, lines) for p, m in out.items])
-    core = {k: ctx[k] for k in ("name", "seed", "subject", "duration_s", "exo", "sensors")}
+    core = {
+        k: ctx[k] for k in ("name", "seed", "subject", "duration_s", "exo", "sensors", "scenery")
+    }
     extras = {k: ctx[k] for k in SECTIONS if k not in _BUILT_IN_SECTIONS}
     return Scenario(**core, route=ctx["terrain"], source=source, extras=MappingProxyType(extras))
 

@@ -190,7 +190,7 @@ class HumanDriver(Protocol):
 
 def build_model(scenario: Scenario, timing: Timing) -> mujoco.MjModel:
     """Compile the scenario's arena + subject (+ exo) + IMU sensors into one MjModel."""
-    arena = scenario.route.build_mjcf(scenery=getattr(scenario, "scenery", False))
+    arena = scenario.route.build_mjcf(scenery=scenario.scenery)
     subject = build_subject_model(scenario.subject, scenario.exo)
     for site in cv.IMU_SITES.values():
         add_imu_sensors(subject, site)

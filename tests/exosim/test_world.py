@@ -185,3 +185,18 @@ def test_demo_rejects_bad_seconds(capsys):
     assert main(["demo", "--seconds", "-1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--seconds" in err[0]
+
+
+def test_scenery_is_optional_and_seen_by_the_camera():
+    base = {"subject": "S01", "terrain": [{"level": {"length": 6.0}}], "sensors": {"noise": "none"}}
+    plain = World(scenario_from_dict(base))
+    walls = World(scenario_from_dict({**base, "scenery": True}))
+    assert walls.model.ngeom > plain.model.ngeom
+    depths = []
+    for w in (plain, walls):
+        w.reset()
+        depths.append(w.camera.render_depth(w.model, w.data))
+        w.close()
+    # walls beside the 2 m wide route stand closer than the floor they hide at the image sides
+    sides = np.r_[0:20, 204:224]
+    assert depths[1][:, sides].mean() < depths[0][:, sides].mean() - 0.3
