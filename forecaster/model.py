@@ -122,6 +122,16 @@ def get_config(name: str) -> SFTIKConfig:
     return CONFIGS[name]
 
 
+def _fast_path(x: torch.Tensor) -> bool:
+    """Inference on the CPU, outside tracing/export: use the layout-tuned kernels below."""
+    return (
+        not torch.is_grad_enabled()
+        and x.device.type == "cpu"
+        and not torch.jit.is_tracing()
+        and not torch.onnx.is_in_onnx_export()
+    )
+
+
 class Attention(nn.Module):
     """Multi-head self-attention with a biased qkv projection (ViT)."""
 
@@ -185,7 +195,24 @@ class ImageEmbed(nn.Module):
         self.pos = nn.Parameter(torch.zeros(1, cfg.n_image_tokens, cfg.d_emb))
 
     def forward(self, img: torch.Tensor) -> torch.Tensor:
+        if _fast_path(img):
+            return self._patch_matmul(img) + self.pos
         return self.proj(img).flatten(2).transpose(1, 2) + self.pos  # (B, N, D)
+
+    def _patch_matmul(self, img: torch.Tensor) -> torch.Tensor:
+        """The conv as one matrix product (kernel = stride: patches don't overlap); the same
+        numbers as ``self.proj`` up to float rounding, ~5x faster at batch 1 on the CPU."""
+        w = self.proj.weight  # (D, C, ph, pw)
+        d, c, ph, pw = w.shape
+        b, _, h, wd = img.shape
+        p = img.reshape(b, c, h // ph, ph, wd // pw, pw).permute(0, 2, 4, 1, 3, 5)
+        p = p.reshape(b * (h // ph) * (wd // pw), c * ph * pw)  # (B N, C ph pw), row-major
+        key = (w.data_ptr(), w._version)
+        if getattr(self, "_wt_key", None) != key:
+            self._wt = w.detach().reshape(d, -1).t().contiguous()  # (C ph pw, D)
+            self._wt_key = key
+        y = torch.addmm(self.proj.bias, p, self._wt)
+        return y.reshape(b, (h // ph) * (wd // pw), d)  # (B, N, D)
 
 
 class SFTIK(nn.Module):

@@ -89,3 +89,19 @@ def test_config_round_trips_through_a_dict():
     for cfg in CONFIGS.values():
         d = {k: list(v) if isinstance(v, tuple) else v for k, v in cfg.to_dict().items()}
         assert SFTIKConfig.from_dict(d) == cfg
+
+
+def test_inference_patch_matmul_equals_the_conv():
+    """The CPU inference path of the image embedding is the conv, reshaped (float rounding)."""
+    import torch
+
+    from forecaster.model import CONFIGS, ImageEmbed
+
+    for name in ("tiny", "square-patch", "rgbd"):
+        emb = ImageEmbed(CONFIGS[name]).eval()
+        img = torch.rand(2, CONFIGS[name].image_channels, 224, 224)
+        with torch.enable_grad():
+            conv = emb(img).detach()  # the conv path (gradients on)
+        with torch.inference_mode():
+            fast = emb(img)
+        torch.testing.assert_close(fast, conv, rtol=1e-5, atol=1e-5)
