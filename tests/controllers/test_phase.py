@@ -1,0 +1,210 @@
+"""Phase estimators vs synthetic thigh walks whose true phase is known analytically."""
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers.errors import ControllerConfigError, ControllerInputError
+from controllers.mhe import MheConfig, MheDetector
+from controllers.phase import (
+    ESTIMATORS,
+    AdaptiveOscillatorPhase,
+    PhasePortraitPhase,
+    PortraitConfig,
+    StrideConfig,
+    ThighSample,
+    TimeBasedPhase,
+    phase_portrait_angle,
+    phase_rmse_pct,
+    time_based_phase,
+    wrap_phase_error,
+)
+from tests.controllers.synthetic_gait import hip_cycle, step_fn, synth_walk
+
+T_CHANGE = 30.0
+
+
+@pytest.fixture(scope="module")
+def steady():
+    """40 s at a slowly drifting stride time (1.1 +- 0.05 s), 0.3 deg / 3 deg/s noise."""
+    return synth_walk(40.0, seed=1)
+
+
+@pytest.fixture(scope="module")
+def transition():
+    """Cadence step 1.1 -> 0.85 s at 30 s, with a larger, higher swing (a terrain change)."""
+    return synth_walk(
+        50.0,
+        stride_time=step_fn(T_CHANGE, 1.1, 0.85),
+        gain=step_fn(T_CHANGE, 1.0, 1.3, 0.5),
+        offset=step_fn(T_CHANGE, 0.0, 8.0, 0.5),
+        seed=2,
+    )
+
+
+def run(est, walk, fed=False):
+    events = set(np.round(walk.mhe_times * 100).astype(int).tolist()) if fed else set()
+    out = np.empty((len(walk.t), 3))
+    for i, (t, a, r) in enumerate(zip(walk.t, walk.angle_deg, walk.rate_dps, strict=True)):
+        e = est.update(ThighSample(t, a, r), t, (i in events) if fed else None)
+        out[i] = e.phase, e.stride_time_s, e.confidence
+    return out
+
+
+# --- pure functions ------------------------------------------------------------------------
+def test_time_based_phase_values():
+    assert time_based_phase(0.55, 1.1) == pytest.approx(0.5)
+    assert time_based_phase(-0.1, 1.1) == 0.0
+    assert 0.999 < time_based_phase(5.0, 1.1) < 1.0
+    with pytest.raises(ControllerInputError, match="-1.0"):
+        time_based_phase(0.1, -1.0)
+
+
+def test_phase_portrait_angle_of_a_sinusoid_is_its_phase():
+    A, c, T = 20.0, 5.0, 1.2
+    for p in np.linspace(0, 0.99, 23):
+        theta = c - A * math.cos(2 * math.pi * p)
+        omega = 2 * math.pi * A / T * math.sin(2 * math.pi * p)
+        got = phase_portrait_angle(theta, omega, (c, 0.0), (A, 2 * math.pi * A / T))
+        assert abs(wrap_phase_error(got, p)) < 1e-12
+    with pytest.raises(ControllerInputError, match="scale"):
+        phase_portrait_angle(0.0, 0.0, (0.0, 0.0), (0.0, 1.0))
+
+
+def test_phase_rmse_wraps_around():
+    assert phase_rmse_pct([0.99], [0.01]) == pytest.approx(2.0)
+    assert phase_rmse_pct([0.01, 0.51], [0.96, 0.46]) == pytest.approx(5.0)
+    assert phase_rmse_pct(np.full(4, 0.3), np.full(4, 0.3)) == 0.0
+
+
+def test_thigh_sample_from_imu_uses_minus_gyro_y():
+    from exosim.sensors.imu import ImuSample
+
+    s = ImuSample(1.0, "left_thigh", np.zeros(3), np.array([1.0, -50.0, 2.0]), 12.0, 12.0)
+    assert ThighSample.from_imu(s) == ThighSample(1.0, 12.0, 50.0)
+    with pytest.raises(ControllerInputError, match="'nose'"):
+        ThighSample.from_imu(ImuSample(1.0, "nose", np.zeros(3), np.zeros(3), 0.0, 0.0))
+
+
+# --- MHE detector --------------------------------------------------------------------------
+def test_lowpass_is_a_30hz_butterworth():
+    from scipy import signal
+
+    det = MheDetector()
+    _, h = signal.sosfreqz(det.sos, worN=[1.0, 30.0], fs=100.0)
+    assert abs(h[0]) == pytest.approx(1.0, abs=1e-3)
+    assert abs(h[1]) == pytest.approx(1 / math.sqrt(2), abs=1e-6)  # -3 dB at the cut-off
+    assert 0.0 < det.filter_delay_s < 0.01
+
+
+def test_mhe_detector_finds_each_true_mhe_once(steady):
+    det = MheDetector()
+    events = [e for e in (det.update(a, t) for t, a in zip(steady.t, steady.angle_deg)) if e]
+    true = steady.mhe_times[steady.mhe_times < steady.t[-1] - 0.2]
+    assert len(events) == len(true)
+    err = np.array([e.t_mhe for e in events]) - true
+    assert np.max(np.abs(err)) < 0.05 and abs(np.mean(err)) < 0.01
+    delays = np.array([e.delay_s for e in events])
+    assert np.all(delays > 0) and np.all(delays <= det.config.max_delay_s + 0.011)
+    print(f"MHE timing error {1000 * np.std(err):.1f} ms sd, delay {1000 * delays.mean():.0f} ms")
+
+
+def test_mhe_refractory_and_prominence_block_double_detections():
+    # a noisy, wobbly minimum: +-1.5 deg at 6 Hz on top of the cycle
+    w = synth_walk(12.0, noise_deg=0.6, seed=4)
+    wobble = 1.5 * np.sin(2 * np.pi * 6.0 * w.t)
+    det = MheDetector()
+    n = sum(det.update(a, t) is not None for t, a in zip(w.t, w.angle_deg + wobble))
+    assert n == len(w.mhe_times[w.mhe_times < 11.8])
+    det = MheDetector(MheConfig(prominence_deg=60.0))  # swing smaller than required: none
+    assert all(det.update(a, t) is None for t, a in zip(w.t, w.angle_deg))
+
+
+def test_mhe_config_rejects_cutoff_above_nyquist():
+    with pytest.raises(ControllerConfigError, match="60"):
+        MheConfig(cutoff_hz=60.0)
+    with pytest.raises(ControllerInputError, match="nan"):
+        MheDetector().update(float("nan"), 0.0)
+
+
+# --- estimators ----------------------------------------------------------------------------
+# (steady RMSE, RMSE over the 5 strides after the change, RMSE 10 s after it), % of stride
+LIMITS = {
+    "time": (2.5, 9.0, 2.0),
+    "oscillator": (1.5, 6.0, 1.5),
+    "portrait": (3.5, 6.0, 3.5),
+}
+
+
+@pytest.mark.parametrize("name", sorted(ESTIMATORS))
+def test_estimator_converges_and_tracks_a_cadence_change(name, steady, transition):
+    out = run(ESTIMATORS[name](), steady)
+    assert np.all((out[:, 0] >= 0) & (out[:, 0] < 1))
+    assert np.all((out[:, 2] >= 0) & (out[:, 2] <= 1))
+    m = steady.t > 15
+    rmse_steady = phase_rmse_pct(out[m, 0], steady.phase[m])
+    assert np.median(out[m, 2]) > 0.5
+    assert np.median(np.abs(out[m, 1] - steady.stride_time_s[m])) < 0.03
+    out2 = run(ESTIMATORS[name](), transition)
+    after = (transition.t > T_CHANGE) & (transition.t < T_CHANGE + 5 * 0.85)
+    late = transition.t > T_CHANGE + 10
+    rmse_after = phase_rmse_pct(out2[after, 0], transition.phase[after])
+    rmse_late = phase_rmse_pct(out2[late, 0], transition.phase[late])
+    print(
+        f"{name}: steady {rmse_steady:.2f} %, after change {rmse_after:.2f} %, "
+        f"settled {rmse_late:.2f} %"
+    )
+    lim = LIMITS[name]
+    assert rmse_steady < lim[0] and rmse_after < lim[1] and rmse_late < lim[2]
+    assert np.median(np.abs(out2[late, 1] - 0.85)) < 0.03
+
+
+def test_time_based_with_fed_events_is_exact_at_constant_cadence():
+    w = synth_walk(10.0, stride_time=lambda t: np.full_like(t, 1.1), seed=3)
+    out = run(TimeBasedPhase(), w, fed=True)
+    m = w.t > 2.3  # two strides seen
+    assert phase_rmse_pct(out[m, 0], w.phase[m]) < 0.2
+    assert np.all(out[m, 1] == pytest.approx(1.1, abs=0.006))
+
+
+@pytest.mark.parametrize("cls", [AdaptiveOscillatorPhase, PhasePortraitPhase])
+def test_estimators_accept_fed_events(cls, steady):
+    out = run(cls(), steady, fed=True)
+    m = steady.t > 15
+    assert phase_rmse_pct(out[m, 0], steady.phase[m]) < 3.5
+
+
+def test_before_any_mhe_confidence_is_zero_and_reset_repeats():
+    est = AdaptiveOscillatorPhase()
+    w = synth_walk(6.0, seed=5)
+    first = run(est, w)
+    assert np.all(first[w.t < 0.9, 2] == 0.0)
+    est.reset()
+    assert np.array_equal(run(est, w), first)
+
+
+def test_portrait_without_table_is_worse_than_with():
+    w = synth_walk(30.0, seed=6)
+    m = w.t > 15
+    plain = run(PhasePortraitPhase(PortraitConfig(linearise=False)), w)
+    table = run(PhasePortraitPhase(), w)
+    assert phase_rmse_pct(table[m, 0], w.phase[m]) < phase_rmse_pct(plain[m, 0], w.phase[m])
+
+
+def test_bad_configs_and_inputs_raise_quoting_the_value():
+    with pytest.raises(ControllerConfigError, match="0"):
+        StrideConfig(n_strides=0)
+    with pytest.raises(ControllerInputError, match="inf"):
+        TimeBasedPhase().update(ThighSample(0.0, math.inf, 0.0), 0.0)
+    est = AdaptiveOscillatorPhase()
+    est.update(ThighSample(1.0, 0.0, 0.0), 1.0)
+    with pytest.raises(ControllerInputError, match="backwards"):
+        est.update(ThighSample(0.5, 0.0, 0.0), 0.5)
+
+
+def test_synthetic_cycle_matches_the_reference_hip_range():
+    # the fixture itself: the reference LW hip curve, -14.1 .. +28.9 deg (gait-data README)
+    v = hip_cycle()(np.linspace(0, 1, 1001))
+    assert v.min() == pytest.approx(-14.1, abs=0.3) and v.max() == pytest.approx(28.9, abs=0.5)
+    assert np.argmin(v) == 0
