@@ -31,10 +31,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controllers.errors import ControllerConfigError, ControllerInputError
-
 import numpy as np
 from scipy import signal
+
+from controllers.errors import ControllerConfigError, ControllerInputError
 
 
 @dataclass(frozen=True)

@@ -41,10 +41,10 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Protocol
 
+import numpy as np
+
 from controllers.errors import ControllerConfigError, ControllerInputError
 from controllers.mhe import MheConfig, MheDetector, MheEvent
-
-import numpy as np
 
 PHASE_MAX = math.nextafter(1.0, 0.0)  # phases live in [0, 1)
 TWO_PI = 2.0 * math.pi
@@ -193,7 +193,8 @@ class StrideTimer:
     def update(self, sample: ThighSample, t: float, mhe_event: bool | None) -> MheEvent | None:
         if not (math.isfinite(t) and math.isfinite(sample.angle_deg)):
             raise ControllerInputError(
-                f"phase update needs a finite time and angle, got t={t!r}, angle={sample.angle_deg!r}"
+                "phase update needs a finite time and angle, got "
+                f"t={t!r}, angle={sample.angle_deg!r}"
             )
         if mhe_event is None:
             event = self.detector.update(sample.angle_deg, t)

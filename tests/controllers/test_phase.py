@@ -100,7 +100,9 @@ def test_lowpass_is_a_30hz_butterworth():
 
 def test_mhe_detector_finds_each_true_mhe_once(steady):
     det = MheDetector()
-    events = [e for e in (det.update(a, t) for t, a in zip(steady.t, steady.angle_deg)) if e]
+    events = [
+        e for e in (det.update(a, t) for t, a in zip(steady.t, steady.angle_deg, strict=True)) if e
+    ]
     true = steady.mhe_times[steady.mhe_times < steady.t[-1] - 0.2]
     assert len(events) == len(true)
     err = np.array([e.t_mhe for e in events]) - true
@@ -115,10 +117,10 @@ def test_mhe_refractory_and_prominence_block_double_detections():
     w = synth_walk(12.0, noise_deg=0.6, seed=4)
     wobble = 1.5 * np.sin(2 * np.pi * 6.0 * w.t)
     det = MheDetector()
-    n = sum(det.update(a, t) is not None for t, a in zip(w.t, w.angle_deg + wobble))
+    n = sum(det.update(a, t) is not None for t, a in zip(w.t, w.angle_deg + wobble, strict=True))
     assert n == len(w.mhe_times[w.mhe_times < 11.8])
     det = MheDetector(MheConfig(prominence_deg=60.0))  # swing smaller than required: none
-    assert all(det.update(a, t) is None for t, a in zip(w.t, w.angle_deg))
+    assert all(det.update(a, t) is None for t, a in zip(w.t, w.angle_deg, strict=True))
 
 
 def test_mhe_config_rejects_cutoff_above_nyquist():
