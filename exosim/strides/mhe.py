@@ -1,0 +1,315 @@
+"""Maximum hip extension (MHE): online (causal) and offline detection, and scoring.
+
+A stride of one leg runs from one MHE of that leg (the thigh angle's minimum) to the next
+(``shared/reference/gait.md``). Both detectors read the IMU's on-board thigh angle, deg,
++ = flexion, sampled at ``MheConfig.rate_hz``, low-pass filtered as the paper does: a
+2nd-order Butterworth at 30 Hz.
+
+Online (:class:`OnlineMheDetector`, one per leg): the filter runs causally (``sosfilt``
+with its state carried from sample to sample, started at steady state on the first
+sample). The detector keeps the highest filtered value since the last MHE (the swing's
+peak flexion) and the lowest value after that peak (the candidate MHE). The candidate is
+confirmed at the first sample where all hold:
+
+- prominence: peak - candidate >= ``min_prominence_deg`` (no MHE inside a flat stretch);
+- refractory: the candidate lies at least ``refractory_frac`` x the recent stride time
+  (median of the last three) after the previous MHE, and at least ``min_stride_s``
+  (against double detections in a noisy trough);
+- rise: the filtered angle has risen ``hysteresis_deg`` above the candidate, or it has
+  risen ``rise_deg`` (and is still rising) and no lower sample came for ``confirm_s``.
+
+A candidate that could not be confirmed (refractory) is dropped once the angle has risen
+``min_prominence_deg`` above it: the search for the next peak starts again there.
+
+Confirmation delay (reported per event as ``MheEvent.delay_s``, from the candidate
+sample to the confirming sample): near its minimum a thigh angle is a parabola of curvature
+k (deg/s^2); it rises ``rise_deg`` after ``sqrt(2 rise_deg / k)``, so the delay is at most
+:func:`confirmation_bound_s` = ``max(confirm_s, sqrt(2 rise_deg / k))`` plus one sample
+(noiseless). Human thigh curves have k ~ 170 (a shallow stair descent) to ~700 (level
+walking) deg/s^2: 20-35 ms with the defaults; the filter adds its group delay (~5 ms at
+30 Hz / 100 Hz) and noise moves the minimum by a sample or two.
+
+Offline (:func:`segment_offline`): zero-phase filtering (``sosfiltfilt``) of the whole
+recording, then ``scipy.signal.find_peaks`` on ``-angle`` with the same prominence and a
+minimum distance of ``min_stride_s``.
+
+Scoring (:func:`score_events`): one-to-one matching of detected and true event times
+within a tolerance; recall, precision and the signed delays (detected - true).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.signal import butter, find_peaks, sosfilt, sosfilt_zi, sosfiltfilt
+
+
+@dataclass(frozen=True)
+class MheConfig:
+    """Filter and detection settings. Angles deg, times s, rates Hz."""
+
+    rate_hz: float = 100.0  # the IMUs' rate (the paper's 100 Hz)
+    cutoff_hz: float = 30.0  # the paper's low-pass
+    order: int = 2  # the paper's 2nd-order Butterworth
+    min_prominence_deg: float = 8.0  # below the smallest stride range (SD, ~18-24 deg)
+    hysteresis_deg: float = 1.0  # a rise this large confirms a minimum at once
+    rise_deg: float = 0.1  # the least rise for a timed confirm (IMU angle noise ~0.02-0.1 deg)
+    confirm_s: float = 0.02  # a minimum that held this long (and rose rise_deg) is confirmed
+    min_stride_s: float = 0.5  # no two MHEs of one leg closer than this (cadence < 120/min)
+    refractory_frac: float = 0.6  # nor closer than this fraction of the recent stride time
+
+    def __post_init__(self) -> None:
+        for name in ("rate_hz", "cutoff_hz", "min_prominence_deg", "confirm_s", "min_stride_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(f"MheConfig.{name} must be a positive number, got {v!r}")
+        if not self.cutoff_hz < self.rate_hz / 2:
+            raise ValueError(
+                f"MheConfig.cutoff_hz {self.cutoff_hz} must be below the Nyquist frequency "
+                f"{self.rate_hz / 2} of rate_hz {self.rate_hz}"
+            )
+        if not (isinstance(self.order, int) and self.order >= 1):
+            raise ValueError(f"MheConfig.order must be an integer >= 1, got {self.order!r}")
+        if not 0 <= self.rise_deg <= self.hysteresis_deg:
+            raise ValueError(
+                f"MheConfig needs 0 <= rise_deg <= hysteresis_deg, got {self.rise_deg!r} and "
+                f"{self.hysteresis_deg!r}"
+            )
+        if not 0 <= self.refractory_frac < 1:
+            raise ValueError(
+                f"MheConfig.refractory_frac must be in [0, 1), got {self.refractory_frac!r}"
+            )
+
+    def sos(self) -> np.ndarray:
+        """Second-order sections of the low-pass (``scipy.signal.butter``, digital)."""
+        return butter(self.order, self.cutoff_hz, btype="low", fs=self.rate_hz, output="sos")
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+
+@dataclass(frozen=True)
+class MheEvent:
+    """One detected MHE: the filtered minimum at sample ``index`` (time ``t``, s), confirmed
+    at the sample of time ``t_confirmed``. ``angle_deg``: the filtered angle there, deg."""
+
+    index: int
+    t: float
+    angle_deg: float
+    t_confirmed: float
+
+    @property
+    def delay_s(self) -> float:
+        """Confirmation delay, s: from the minimum to the sample that confirmed it."""
+        return self.t_confirmed - self.t
+
+
+@dataclass
+class OnlineMheDetector:
+    """Causal MHE detector of one leg; feed it every sample with :meth:`step`.
+
+    >>> det = OnlineMheDetector()
+    >>> ts = np.arange(0, 5, 0.01)
+    >>> events = [e for t in ts if (e := det.step(t, 20 * np.cos(2 * np.pi * t)))]
+    >>> [round(e.t, 2) for e in events], round(max(e.delay_s for e in events), 3)
+    ([0.51, 1.51, 2.51, 3.51, 4.51], 0.02)
+    """
+
+    config: MheConfig = field(default_factory=MheConfig)
+
+    def __post_init__(self) -> None:
+        self._sos = self.config.sos()
+        self._zi0 = sosfilt_zi(self._sos)  # steady state for a unit step
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the filter state and every event."""
+        self._zi: np.ndarray | None = None
+        self._n = 0  # samples seen
+        self._last: MheEvent | None = None
+        self._strides: list[float] = []  # recent stride times, s
+        self._peak = -math.inf  # highest filtered value since the last MHE
+        self._cand: tuple[int, float, float] | None = None  # (index, t, value) after the peak
+        self._prev_y = math.nan
+        self.filtered_deg = math.nan  # the latest filtered angle, deg
+        self.events: list[MheEvent] = []
+
+    @property
+    def refractory_s(self) -> float:
+        """The shortest admissible time from the last MHE to the next, s."""
+        recent = float(np.median(self._strides[-3:])) if self._strides else 0.0
+        return max(self.config.min_stride_s, self.config.refractory_frac * recent)
+
+    def step(self, t: float, angle_deg: float) -> MheEvent | None:
+        """Take one sample (time ``t``, s; thigh angle, deg); return the MHE it confirms."""
+        x = np.array([float(angle_deg)])
+        if self._zi is None:
+            self._zi = self._zi0 * x[0]
+        y_arr, self._zi = sosfilt(self._sos, x, zi=self._zi)
+        y = float(y_arr[0])
+        i = self._n
+        self._n += 1
+        self.filtered_deg = y
+        event = None
+        if y > self._peak:
+            self._peak, self._cand = y, None
+        elif self._cand is None or y < self._cand[2]:
+            self._cand = (i, float(t), y)
+        elif self._confirms(t, y):
+            ci, ct, cy = self._cand
+            event = MheEvent(index=ci, t=ct, angle_deg=cy, t_confirmed=float(t))
+            if self._last is not None:
+                self._strides.append(ct - self._last.t)
+                del self._strides[:-3]
+            self._last = event
+            self.events.append(event)
+            self._peak, self._cand = y, None  # the next stride's peak search starts here
+        elif y - self._cand[2] >= self.config.min_prominence_deg:
+            self._peak, self._cand = y, None  # a whole swing since a rejected minimum: restart
+        self._prev_y = y
+        return event
+
+    def _confirms(self, t: float, y: float) -> bool:
+        c = self.config
+        _, ct, cy = self._cand
+        if self._peak - cy < c.min_prominence_deg:
+            return False
+        if self._last is not None and ct - self._last.t < self.refractory_s:
+            return False
+        rise = y - cy
+        held = t - ct >= c.confirm_s - 1e-9
+        return rise >= c.hysteresis_deg or (held and rise >= c.rise_deg and y > self._prev_y)
+
+
+def confirmation_bound_s(curvature_deg_s2: float, config: MheConfig | None = None) -> float:
+    """Upper bound of the confirmation delay, s, for a minimum of curvature
+    ``curvature_deg_s2`` (deg/s^2, > 0) without noise, one sample period included."""
+    c = config or MheConfig()
+    if not (math.isfinite(curvature_deg_s2) and curvature_deg_s2 > 0):
+        raise ValueError(f"curvature must be a positive deg/s^2, got {curvature_deg_s2!r}")
+    rise = min(c.rise_deg, c.hysteresis_deg)
+    return max(c.confirm_s, math.sqrt(2 * rise / curvature_deg_s2)) + c.dt_s
+
+
+def detect_online(
+    t: np.ndarray, angle_deg: np.ndarray, config: MheConfig | None = None
+) -> list[MheEvent]:
+    """Run one :class:`OnlineMheDetector` over a recording, sample by sample (causal)."""
+    det = OnlineMheDetector(config or MheConfig())
+    for ti, ai in zip(np.asarray(t, float), np.asarray(angle_deg, float), strict=True):
+        det.step(ti, ai)
+    return list(det.events)
+
+
+def lowpass_zero_phase(angle_deg: np.ndarray, config: MheConfig | None = None) -> np.ndarray:
+    """The paper's low-pass, run forward and backward (zero phase), deg."""
+    c = config or MheConfig()
+    x = np.asarray(angle_deg, dtype=float)
+    if x.size < 16:  # sosfiltfilt's default padding needs a few samples
+        return x.copy()
+    return sosfiltfilt(c.sos(), x)
+
+
+def find_minima(
+    y: np.ndarray, rate_hz: float, min_prominence: float, min_distance_s: float
+) -> np.ndarray:
+    """Indices of the minima of ``y`` with at least ``min_prominence`` (units of y),
+    at least ``min_distance_s`` apart (``scipy.signal.find_peaks`` on ``-y``)."""
+    y = np.asarray(y, dtype=float)
+    distance = max(1, int(round(min_distance_s * rate_hz)))
+    idx, _ = find_peaks(-y, prominence=min_prominence, distance=distance)
+    return idx
+
+
+def segment_offline(angle_deg: np.ndarray, config: MheConfig | None = None) -> np.ndarray:
+    """Sample indices of every MHE of a whole recording of one leg's thigh angle, deg."""
+    c = config or MheConfig()
+    y = lowpass_zero_phase(angle_deg, c)
+    return find_minima(y, c.rate_hz, c.min_prominence_deg, c.min_stride_s)
+
+
+def true_mhe_times(
+    t: np.ndarray, true_angle_deg: np.ndarray, config: MheConfig | None = None
+) -> np.ndarray:
+    """Ground-truth MHE times, s: minima of the noiseless thigh angle, refined to between
+    samples by a parabola through the minimum and its two neighbours."""
+    c = config or MheConfig()
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(true_angle_deg, dtype=float)
+    idx = find_minima(y, c.rate_hz, c.min_prominence_deg, c.min_stride_s)
+    out = t[idx].copy()
+    for k, i in enumerate(idx):
+        if 0 < i < len(y) - 1:
+            y0, y1, y2 = y[i - 1], y[i], y[i + 1]
+            den = y0 - 2 * y1 + y2
+            if den > 0:
+                frac = float(np.clip(0.5 * (y0 - y2) / den, -0.5, 0.5))
+                out[k] = t[i] + frac * (t[i + 1] - t[i - 1]) / 2
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class EventScore:
+    """Detected vs true events. ``delays_s``: detected - true of each matched pair, s,
+    in the order of the true events; ``missed`` / ``spurious``: unmatched times, s."""
+
+    n_true: int
+    n_detected: int
+    n_matched: int
+    delays_s: np.ndarray
+    missed: np.ndarray
+    spurious: np.ndarray
+
+    @property
+    def recall(self) -> float:
+        return self.n_matched / self.n_true if self.n_true else 1.0
+
+    @property
+    def precision(self) -> float:
+        return self.n_matched / self.n_detected if self.n_detected else 1.0
+
+    def summary(self) -> dict[str, float]:
+        d = self.delays_s
+        return {
+            "recall": self.recall,
+            "precision": self.precision,
+            "n_true": self.n_true,
+            "n_detected": self.n_detected,
+            "delay_mean_s": float(d.mean()) if d.size else math.nan,
+            "delay_max_s": float(d.max()) if d.size else math.nan,
+            "delay_min_s": float(d.min()) if d.size else math.nan,
+        }
+
+
+def score_events(
+    detected: np.ndarray | list[float], truth: np.ndarray | list[float], tol_s: float
+) -> EventScore:
+    """Match detected to true event times (s) one-to-one, closest pairs first, a pair only
+    if ``|detected - true| <= tol_s``; recall, precision and delays of the matches."""
+    if not (math.isfinite(tol_s) and tol_s > 0):
+        raise ValueError(f"tol_s must be a positive number of seconds, got {tol_s!r}")
+    d = np.sort(np.asarray(detected, dtype=float).ravel())
+    g = np.sort(np.asarray(truth, dtype=float).ravel())
+    pairs = [
+        (abs(d[j] - g[i]), i, j)
+        for i in range(len(g))
+        for j in range(np.searchsorted(d, g[i] - tol_s), np.searchsorted(d, g[i] + tol_s, "right"))
+    ]
+    used_d, match = set(), {}
+    for _, i, j in sorted(pairs):
+        if i not in match and j not in used_d:
+            match[i] = j
+            used_d.add(j)
+    order = sorted(match)
+    delays = np.array([d[match[i]] - g[i] for i in order])
+    return EventScore(
+        n_true=len(g),
+        n_detected=len(d),
+        n_matched=len(match),
+        delays_s=delays,
+        missed=np.array([g[i] for i in range(len(g)) if i not in match]),
+        spurious=np.array([d[j] for j in range(len(d)) if j not in used_d]),
+    )
