@@ -113,3 +113,47 @@ class Controller(Protocol):
 
     def step(self, obs: ControllerInput, dt: float) -> float:
         """Exo hip torque command, N m, + = flexion, for the tick ending at ``obs.t``."""
+
+
+class AssistanceRamp:
+    """Assistance gain in [0, 1]: ramps in over the first strides and out on request.
+
+    Ramp-in: the gain rises linearly with the gait phase travelled since :meth:`start`
+    (``ramp_in_strides`` strides to full gain; 0 = full at once). Ramp-out: after
+    :meth:`begin_ramp_out` at time ``t0`` the gain falls linearly to 0 over ``ramp_out_s``.
+    """
+
+    def __init__(self, ramp_in_strides: float = 3.0, ramp_out_s: float = 1.0):
+        if not (math.isfinite(ramp_in_strides) and ramp_in_strides >= 0):
+            raise ControllerConfigError(f"ramp_in_strides must be >= 0, got {ramp_in_strides!r}")
+        if not (math.isfinite(ramp_out_s) and ramp_out_s > 0):
+            raise ControllerConfigError(f"ramp_out_s must be > 0, got {ramp_out_s!r}")
+        self.ramp_in_strides, self.ramp_out_s = ramp_in_strides, ramp_out_s
+        self.reset()
+
+    def reset(self) -> None:
+        self.strides = 0.0  # gait phase travelled since start, strides
+        self._phase: float | None = None
+        self.started = False
+        self.ramp_out_t: float | None = None
+
+    def start(self) -> None:
+        self.started = True
+
+    def begin_ramp_out(self, t: float) -> None:
+        if self.ramp_out_t is None:
+            self.ramp_out_t = require_finite("t", t)
+
+    def update(self, phase: float, t: float) -> float:
+        """Gain at time ``t`` (s) and gait phase ``phase`` in [0, 1)."""
+        if self._phase is not None and self.started:
+            d = (phase - self._phase) % 1.0
+            if d < 0.5:  # forward motion only; a backward jitter is not progress
+                self.strides += d
+        self._phase = phase
+        if not self.started:
+            return 0.0
+        g = 1.0 if self.ramp_in_strides == 0 else min(1.0, self.strides / self.ramp_in_strides)
+        if self.ramp_out_t is not None:
+            g *= max(0.0, 1.0 - (t - self.ramp_out_t) / self.ramp_out_s)
+        return g
