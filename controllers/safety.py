@@ -241,9 +241,13 @@ class FaultRamp:
 
     def update(self, ok: bool, dt: float) -> float:
         if ok:
-            self.gain = min(1.0, self.gain + dt / self.up_s)
+            self.gain = self.gain + dt / self.up_s
+            if self.gain > 1.0 - 1e-9:
+                self.gain = 1.0
         else:
-            self.gain = max(0.0, self.gain - dt / self.down_s)
+            self.gain = self.gain - dt / self.down_s
+            if self.gain < 1e-9:  # n steps of down_s / n must end at exactly zero
+                self.gain = 0.0
         return self.gain
 
 
@@ -264,9 +268,13 @@ class TorqueGuard:
         if not math.isfinite(tau):
             self.faults_handled["guard_nonfinite"] += 1
             tau = 0.0
-        step = lim.rate_limit_nm_per_s * dt * (1 + 1e-9) + 1e-12
-        clamped = min(max(tau, self.previous - step), self.previous + step)
-        clamped = min(max(clamped, -lim.peak_torque_nm), lim.peak_torque_nm)
+        step = lim.rate_limit_nm_per_s * dt
+        tol = 1e-9 * (step + lim.peak_torque_nm)  # float round-off of the limiter upstream
+        clamped = tau
+        if abs(tau - self.previous) > step + tol:
+            clamped = self.previous + math.copysign(step, tau - self.previous)
+        if abs(clamped) > lim.peak_torque_nm + tol:
+            clamped = math.copysign(lim.peak_torque_nm, clamped)
         if clamped != tau:
             self.faults_handled["guard_clamped"] += 1
         self.previous = clamped
