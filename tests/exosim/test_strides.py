@@ -1,0 +1,356 @@
+"""MHE detection (online, offline) and sandwich samples, against independent expectations.
+
+Synthetic thigh curves are built so their minima are known exactly: the angle is
+``g(phi(t))`` with ``g`` minimal only at integer stride phase (a sum of ``a_k (1 - cos)``
+terms of a warped phase, all ``a_k >= 0``), so the true MHEs are where ``phi`` crosses an
+integer, whatever the cadence does.
+"""
+
+from __future__ import annotations
+
+import math
+
+from exosim.sensors.imu import ImuSample
+from exosim.strides import (
+    ImuStreams,
+    MheConfig,
+    OnlineMheDetector,
+    assemble_samples,
+    confirmation_bound_s,
+    detect_online,
+    frame_name,
+    key_frame,
+    score_events,
+    segment_offline,
+    true_mhe_times,
+)
+
+import numpy as np
+import pytest
+from scipy.signal import sosfilt, sosfilt_zi
+
+RATE = 100.0
+
+# (minimum deg, harmonic amplitudes deg, phase warp): level walking (range ~43 deg, peak
+# ~35% after MHE), stair ascent (range ~66), a shallow stair descent (range ~19, min +6).
+CURVES = {
+    "LW": (-16.0, (20.0, 1.5, 0.5), 0.8),
+    "SA": (-6.0, (30.0, 3.0, 1.0), 0.6),
+    "SD": (6.0, (9.0, 0.5, 0.2), 0.3),
+}
+
+
+def thigh_shape(phi: np.ndarray, base: float, amps, warp: float) -> np.ndarray:
+    """Thigh angle, deg, at stride phase ``phi`` (0 = MHE); minimum ``base`` at phi = 0."""
+    psi = phi + warp * np.sin(2 * np.pi * phi) / (2 * np.pi)
+    return base + sum(a * (1 - np.cos(2 * np.pi * (k + 1) * psi)) for k, a in enumerate(amps))
+
+
+def smootherstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x**3 * (10 - 15 * x + 6 * x**2)
+
+
+def synthetic_walk(seed: int, seconds: float = 90.0, noise_deg: float = 0.1, drift=0.3):
+    """(t, noisy angle, clean angle, true MHE times): cadence 0.7-1.15 Hz in steps every
+    3-10 s, the curve blending into a random terrain's curve over every stride, white
+    noise ``noise_deg`` and a random-walk drift of ``drift`` deg/sqrt(s)."""
+    rng = np.random.default_rng(seed)
+    n = int(seconds * RATE)
+    t = np.arange(1, n + 1) / RATE
+    f = np.empty(n)
+    k = 0
+    while k < n:
+        m = int(rng.uniform(3, 10) * RATE)
+        f[k : k + m] = rng.uniform(0.7, 1.15)
+        k += m
+    phi = np.concatenate([[0.0], np.cumsum(f[:-1]) / RATE]) + rng.uniform(0.2, 0.8)
+    stride = np.floor(phi).astype(int)
+    frac = phi - stride
+    labels = rng.choice(list(CURVES), size=stride.max() + 2)
+    cur = np.empty(n)
+    nxt = np.empty(n)
+    for s in np.unique(stride):
+        m = stride == s
+        cur[m] = thigh_shape(frac[m], *CURVES[labels[s]])
+        nxt[m] = thigh_shape(frac[m], *CURVES[labels[s + 1]])
+    w = smootherstep(frac)  # zero slope and curvature at the MHEs: minima stay put
+    clean = (1 - w) * cur + w * nxt
+    truth = np.interp(np.arange(math.ceil(phi[0]), math.floor(phi[-1]) + 1), phi, t)
+    noisy = clean + noise_deg * rng.standard_normal(n)
+    noisy += np.cumsum(drift / math.sqrt(RATE) * rng.standard_normal(n))
+    return t, noisy, clean, truth
+
+
+# --- filter and configuration ---------------------------------------------------------------
+def test_online_filter_is_the_causal_butterworth_with_carried_state():
+    rng = np.random.default_rng(0)
+    x = 10 * np.sin(np.arange(300) / 15) + rng.standard_normal(300)
+    det = OnlineMheDetector()
+    out = []
+    for i, v in enumerate(x):
+        det.step(i / RATE, v)
+        out.append(det.filtered_deg)
+    sos = MheConfig().sos()
+    assert sos.shape == (1, 6)  # one section: a 2nd-order filter
+    want, _ = sosfilt(sos, x, zi=sosfilt_zi(sos) * x[0])
+    np.testing.assert_allclose(out, want, atol=1e-12)
+
+
+def test_butterworth_gain_matches_the_analytic_response():
+    # bilinear 2nd-order Butterworth: |H| = 1 / sqrt(1 + (tan(pi f/fs) / tan(pi fc/fs))^4)
+    sos = MheConfig().sos()
+    for f in (2.0, 15.0, 30.0, 40.0):
+        t = np.arange(4000) / RATE
+        y = sosfilt(sos, np.sin(2 * np.pi * f * t))[2000:]
+        gain = np.sqrt(2) * np.std(y)
+        ratio = math.tan(math.pi * f / RATE) / math.tan(math.pi * 30.0 / RATE)
+        assert gain == pytest.approx(1 / math.sqrt(1 + ratio**4), rel=0.02), f
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"cutoff_hz": 60.0},
+        {"rate_hz": 0.0},
+        {"order": 0},
+        {"rise_deg": 2.0},
+        {"refractory_frac": 1.0},
+        {"min_prominence_deg": -1.0},
+    ],
+)
+def test_bad_config_is_rejected_quoting_the_value(kwargs):
+    with pytest.raises(ValueError, match=str(next(iter(kwargs.values())))):
+        MheConfig(**kwargs)
+
+
+def test_confirmation_bound_formula():
+    c = MheConfig()
+    # steep minimum: the hold time rules; shallow: the time to rise rise_deg = 0.1 deg
+    assert confirmation_bound_s(1e4, c) == pytest.approx(0.02 + 0.01)
+    assert confirmation_bound_s(50.0, c) == pytest.approx(math.sqrt(2 * 0.1 / 50.0) + 0.01)
+    with pytest.raises(ValueError, match="-1"):
+        confirmation_bound_s(-1.0)
+
+
+# --- online detection -----------------------------------------------------------------------
+def test_online_on_a_cosine_finds_each_minimum_within_the_bound():
+    amp, hz = 20.0, 0.9
+    t = np.arange(1, 2000) / RATE
+    y = amp * np.cos(2 * np.pi * hz * t)
+    events = detect_online(t, y)
+    truth = (np.arange(30) + 0.5) / hz
+    truth = truth[truth < t[-1] - 0.1]
+    score = score_events([e.t for e in events], truth, tol_s=0.1)
+    assert score.recall == 1.0 and score.precision == 1.0
+    assert np.all(np.abs(score.delays_s) <= 0.011)  # the minimum sample (+ filter delay)
+    bound = confirmation_bound_s(amp * (2 * np.pi * hz) ** 2)
+    confirm = score_events([e.t_confirmed for e in events], truth, tol_s=0.2)
+    assert np.all(confirm.delays_s <= bound + 0.011)
+    assert all(0 < e.delay_s <= bound + 1e-9 for e in events)
+
+
+@pytest.mark.parametrize("noise_deg", [0.02, 0.1, 0.2])
+def test_online_on_synthetic_human_curves_with_cadence_changes(noise_deg):
+    n_true = n_match = n_det = 0
+    delays = []
+    for seed in range(4):
+        t, noisy, _, truth = synthetic_walk(seed, noise_deg=noise_deg)
+        events = detect_online(t, noisy)
+        s = score_events([e.t_confirmed for e in events], truth, tol_s=0.2)
+        n_true, n_det, n_match = n_true + s.n_true, n_det + s.n_detected, n_match + s.n_matched
+        delays.append(s.delays_s)
+    d = np.concatenate(delays)
+    assert n_match / n_true >= 0.99 and n_match / n_det >= 0.99
+    assert d.max() <= 0.060
+    assert d.min() >= (0.0 if noise_deg < 0.05 else -0.05)  # noise may confirm a dip early
+
+
+def test_offline_on_synthetic_curves_locates_every_minimum():
+    for seed in range(3):
+        t, noisy, clean, truth = synthetic_walk(seed, noise_deg=0.1)
+        s = score_events(t[segment_offline(noisy)], truth, tol_s=0.1)
+        assert s.recall == 1.0 and s.precision == 1.0
+        assert np.abs(s.delays_s).max() <= 0.03
+        exact = score_events(true_mhe_times(t, clean), truth, tol_s=0.05)
+        assert exact.recall == 1.0 and np.abs(exact.delays_s).max() <= 0.002
+
+
+def test_a_double_trough_gives_one_detection_per_stride():
+    # a W-shaped bottom: two dips 0.16 s apart split by a 3 deg bump (< the prominence)
+    t = np.arange(1, 1500) / RATE
+    phase = (t * 0.9) % 1.0
+    y = 20 * (1 - np.cos(2 * np.pi * phase)) - 15
+    for c in (0.0, 1.0):  # dips at phase 0 +- 0.07, the bump at 0
+        d = ((phase - c + 0.5) % 1.0) - 0.5
+        y += 3.0 * np.exp(-((d / 0.05) ** 2)) - 6 * 20 * np.pi**2 * d**2 * (np.abs(d) < 0.1)
+    events = detect_online(t, y)
+    gaps = np.diff([e.t for e in events])
+    assert len(events) >= 10
+    assert np.all(gaps > 0.9)  # 1.11 s strides, never two in one trough
+    off = segment_offline(y)
+    assert np.all(np.diff(t[off]) > 0.9)
+
+
+def test_an_artefact_inside_the_refractory_window_is_not_an_mhe():
+    t = np.arange(1, 1200) / RATE
+    y = 20 * np.cos(2 * np.pi * t)  # minima at 0.5, 1.5, ...
+    m = (t > 1.75) & (t < 1.9)  # a sharp 25 deg dip and recovery 0.25 s after an MHE
+    y[m] -= 25 * np.sin(np.pi * (t[m] - 1.75) / 0.15)
+    events = detect_online(t, y)
+    s = score_events([e.t for e in events], np.arange(0.5, 11.9, 1.0), tol_s=0.05)
+    assert s.precision == 1.0 and s.recall == 1.0
+
+
+def test_standing_still_gives_no_event():
+    rng = np.random.default_rng(3)
+    t = np.arange(1, 1000) / RATE
+    assert detect_online(t, 0.1 * rng.standard_normal(t.size)) == []
+    assert segment_offline(0.1 * rng.standard_normal(t.size)).size == 0
+
+
+# --- scoring --------------------------------------------------------------------------------
+def test_score_events_by_hand():
+    s = score_events([1.02, 2.0, 2.05, 5.0], [1.0, 2.01, 3.0], tol_s=0.1)
+    # 1.02 <-> 1.0; 2.0 <-> 2.01 (closer than 2.05); 3.0 missed; 2.05 and 5.0 spurious
+    assert (s.n_true, s.n_detected, s.n_matched) == (3, 4, 2)
+    assert s.recall == pytest.approx(2 / 3) and s.precision == pytest.approx(0.5)
+    np.testing.assert_allclose(s.delays_s, [0.02, -0.01], atol=1e-12)
+    np.testing.assert_allclose(s.missed, [3.0])
+    np.testing.assert_allclose(s.spurious, [2.05, 5.0])
+    with pytest.raises(ValueError, match="0"):
+        score_events([], [], tol_s=0)
+
+
+# --- the scripted world ----------------------------------------------------------------------
+def _scripted_recording(subject: str, seed: int, seconds: float):
+    from exosim.config import SensorConfig
+    from exosim.scenario import Scenario
+    from exosim.scripted import ScriptedDriver
+    from exosim.subjects import get_subject
+    from exosim.terrain import Level, Route
+    from exosim.world import World
+
+    sc = Scenario(
+        name="mhe",
+        seed=seed,
+        subject=get_subject(subject),
+        duration_s=None,
+        route=Route((Level(10.0),)),
+        sensors=SensorConfig(camera_rate_hz=1.0),  # default IMU noise; few frames: fast
+    )
+    world = World(sc, driver=ScriptedDriver())
+    try:
+        world.reset(seed=seed)
+        samples = []
+        for _ in range(round(seconds * RATE)):
+            samples.extend(world.step().imu)
+    finally:
+        world.close()
+    return ImuStreams.from_samples(samples)
+
+
+def test_online_mhe_in_the_scripted_world_three_subjects():
+    for subject, seed in (("S01", 1), ("S05", 2), ("S09", 3)):
+        st = _scripted_recording(subject, seed, 12.0)
+        for side in ("left", "right"):
+            truth = true_mhe_times(st.t, st.true_thigh_deg[side])
+            assert len(truth) >= 10
+            events = detect_online(st.t, st.thigh_deg[side])
+            s = score_events([e.t_confirmed for e in events], truth, tol_s=0.2)
+            assert s.recall >= 0.99 and s.precision >= 0.99, (subject, side, s.summary())
+            assert 0.0 <= s.delays_s.min() and s.delays_s.max() <= 0.060, s.summary()
+            off = score_events(st.t[segment_offline(st.thigh_deg[side])], truth, tol_s=0.1)
+            assert off.recall == 1.0 and off.precision == 1.0
+            assert np.abs(off.delays_s).max() <= 0.02
+
+
+# --- sandwich samples -----------------------------------------------------------------------
+def _streams(n: int) -> ImuStreams:
+    """Channels with recognisable values: acc[i, j] = 10 i + j + k / 1000 at sample k."""
+    k = np.arange(n) / 1000.0
+    acc = np.array([[10 * i + j + k for j in range(3)] for i in range(3)])
+    gyro = -acc
+    return ImuStreams(
+        t=np.arange(n) / RATE,
+        thigh_deg={"left": 100 + k, "right": 200 + k},
+        true_thigh_deg={"left": 100 + k, "right": 200 + k},
+        back_deg=300 + k,
+        acc_g=acc,
+        gyro_dps=gyro,
+    )
+
+
+def test_sandwich_samples_channels_lengths_frames_labels():
+    st = _streams(600)
+    events = {"left": [50, 160, 270, 380], "right": [100, 210, 320]}
+    frame_t = np.arange(0, 6, 1 / 15)
+    terrain = {0: "LW", 1: "LW", 2: "SA", 3: "SA"}  # by which second the stride starts
+
+    def label(t0, t1, side):
+        return terrain[int(t0)]
+
+    out = assemble_samples(st, events, frame_t, label, subject="S03", run="02")
+    assert [(s.side, round(s.t_start, 2)) for s in out] == [
+        ("left", 1.6),
+        ("left", 2.7),
+        ("right", 2.1),
+    ]
+    s = out[0]
+    assert (s.subject, s.run, s.t_prev, s.t_end) == ("S03", "02", 0.5, 2.7)
+    kin = s.kinematics
+    assert kin.shape == (19, 111)  # samples 50..160 inclusive
+    np.testing.assert_allclose(kin[0], 100 + np.arange(50, 161) / 1000)  # own thigh angle
+    # acc X,Y,Z of left, right, back, then gyro: row 1 + 3 i + j holds 10 i + j
+    for i in range(3):
+        for j in range(3):
+            np.testing.assert_allclose(kin[1 + 3 * i + j, 0], 10 * i + j + 0.05)
+            np.testing.assert_allclose(kin[10 + 3 * i + j, 0], -(10 * i + j + 0.05))
+    np.testing.assert_allclose(s.next_thigh_deg, 100 + np.arange(160, 271) / 1000)
+    assert s.cur.thigh_deg[0] == s.pre.thigh_deg[-1]  # MHE_n closes pre and opens cur
+    # last frame at or before 0.5 s and 1.6 s: frame 7 (0.467 s) and 24 (1.6 s itself)
+    assert (s.frame_prev, s.frame_next) == (7, 24)
+    assert (s.terrain, s.prev_terrain, s.transition) == ("LW", "LW", False)
+    assert (out[1].terrain, out[1].prev_terrain, out[1].transition) == ("SA", "LW", True)
+    assert out[2].kinematics[0, 0] == pytest.approx(200.1)  # the right thigh for the right leg
+    rec = s.record()
+    assert (rec.image_prev, rec.image_next, rec.terrain) == ("000007.png", "000024.png", "LW")
+
+
+def test_strides_out_of_range_or_without_a_frame_are_dropped():
+    st = _streams(900)
+    frame_t = np.arange(0.4, 9, 1 / 15)  # first frame at 0.4 s
+    # left: 0.3 (before the first frame) - 1.4 - 2.5 - 2.7 (0.2 s stride) - 3.8 - 4.9 - 8.5
+    events = {"left": [30, 140, 250, 270, 380, 490, 850]}
+    out = assemble_samples(st, events, frame_t, lambda a, b, s: "LW", subject="S01", run="01")
+    # only 2.7-3.8-4.9: the others have a 0.2 s or a 3.6 s stride, or no frame before 0.3 s
+    assert [(s.t_prev, s.t_start, s.t_end) for s in out] == [(2.7, 3.8, 4.9)]
+    with pytest.raises(ValueError, match="XX"):
+        assemble_samples(st, events, frame_t, lambda a, b, s: "XX", subject="S01", run="01")
+
+
+def test_streams_from_imu_samples_group_by_sensor():
+    def smp(t, sensor, v):
+        return ImuSample(t, sensor, np.array([v, v + 1, v + 2]), -np.array([v, v + 1, v + 2]),
+                         v + 0.5, v + 0.25)  # fmt: skip
+
+    samples = []
+    for k in range(5):
+        t = (k + 1) / RATE
+        samples += [smp(t, "back", 30 + k), smp(t, "left_thigh", 10 + k)]
+        samples += [smp(t, "right_thigh", 20 + k)]
+    st = ImuStreams.from_samples(samples)
+    assert len(st) == 5
+    np.testing.assert_allclose(st.thigh_deg["right"], 20.5 + np.arange(5))
+    np.testing.assert_allclose(st.true_thigh_deg["left"], 10.25 + np.arange(5))
+    np.testing.assert_allclose(st.back_deg, 30.5 + np.arange(5))
+    np.testing.assert_allclose(st.acc_g[2, 1], 31 + np.arange(5))  # back, Y
+    np.testing.assert_allclose(st.gyro_dps[0, 2], -(12 + np.arange(5)))  # left thigh, Z
+    with pytest.raises(ValueError, match="back"):
+        ImuStreams.from_samples([s for s in samples if s.sensor != "back"])
+
+
+def test_key_frame_and_names():
+    ft = np.array([0.0, 1 / 15, 2 / 15])
+    assert key_frame(ft, 2 / 15) == 2 and key_frame(ft, 0.1) == 1 and key_frame(ft, -0.1) is None
+    assert frame_name(42) == "000042.png"
