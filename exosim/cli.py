@@ -17,6 +17,8 @@ from exosim.errors import ExosimError
 COMMAND_MODULES = [
     "exosim.commands.scenario",
     "exosim.commands.demo",
+    "exosim.commands.walk",
+    "exosim.commands.dataset",
     "forecaster.cli",
 ]
 
