@@ -6,8 +6,11 @@ sample (``sosfilt`` with its state initialised by ``sosfilt_zi`` at the first sa
 candidate minimum is tracked after each new maximum of the filtered angle; it is confirmed
 as an MHE when
 
-- the angle has risen ``rise_deg`` above it, or ``max_delay_s`` has passed since it with
-  the angle above it (the confirmation delay is bounded by ``max_delay_s``);
+- the angle has risen ``max(rise_deg, noise_factor * noise)`` above it (``noise``: the sd of the
+  angle's white noise, from the running mean square of its second difference, which is
+  6 sd^2 for white noise and ~0.07 deg for the gait signal itself at 100 Hz), or ``max_delay_s``
+  has passed since it with the angle above it (the confirmation delay is bounded by
+  ``max_delay_s``);
 - it lies at least ``prominence_deg`` below the highest angle since the previous MHE (a
   stride's swing, not noise);
 - it lies at least ``refractory_s`` after the previous MHE (no double detections).
@@ -43,7 +46,8 @@ class MheConfig:
 
     sample_rate_hz: float = 100.0  # thigh IMU rate
     cutoff_hz: float = 30.0  # low-pass cut-off (must be below Nyquist)
-    rise_deg: float = 1.0  # confirm once the angle is this far above the candidate
+    rise_deg: float = 1.0  # confirm once the angle is this far above the candidate ...
+    noise_factor: float = 3.0  # ... or this many sds of the angle's white noise, if more
     max_delay_s: float = 0.12  # ... or this long after it, whichever comes first
     prominence_deg: float = 8.0  # stair descent swings ~20 deg; noise is < 1 deg
     refractory_s: float = 0.45  # strides are >= 0.8 s; half a stride blocks doubles
@@ -107,6 +111,9 @@ class MheDetector:
         self._cand_t = math.nan
         self.last_event: MheEvent | None = None
         self.events = 0
+        self.noise_deg = 0.0  # white-noise sd of the raw angle, deg
+        self._d2 = 0.0  # running mean square of the second difference
+        self._x1 = self._x2 = math.nan
 
     @property
     def filtered_deg(self) -> float:
@@ -126,6 +133,11 @@ class MheDetector:
         y = float(y_arr[0])
         self._last_y = y
         c = self.config
+        if math.isfinite(self._x2):
+            d2 = x - 2 * self._x1 + self._x2
+            self._d2 += 0.01 * (d2 * d2 - self._d2)  # ~1 s window
+            self.noise_deg = math.sqrt(self._d2 / 6.0)
+        self._x1, self._x2 = x, self._x1
         if y >= self._peak:
             self._peak = y
             self._cand = math.inf
@@ -135,7 +147,8 @@ class MheDetector:
             return None
         rise = y - self._cand
         waited = t - self._cand_t
-        if not (rise >= c.rise_deg or (waited >= c.max_delay_s and rise > 0.0)):
+        need = max(c.rise_deg, c.noise_factor * self.noise_deg)
+        if not (rise >= need or (waited >= c.max_delay_s and rise > 0.0)):
             return None
         t_mhe = self._cand_t - self.filter_delay_s
         if self._peak - self._cand < c.prominence_deg:

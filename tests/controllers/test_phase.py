@@ -112,6 +112,16 @@ def test_mhe_detector_finds_each_true_mhe_once(steady):
     print(f"MHE timing error {1000 * np.std(err):.1f} ms sd, delay {1000 * delays.mean():.0f} ms")
 
 
+def test_mhe_detector_adapts_its_rise_to_the_noise():
+    w = synth_walk(30.0, noise_deg=1.0, seed=8)  # 1 deg white noise (the fixture's is 0.3)
+    det = MheDetector()
+    events = [e for e in (det.update(a, t) for t, a in zip(w.t, w.angle_deg, strict=True)) if e]
+    assert det.noise_deg == pytest.approx(1.0, rel=0.25)  # estimated from 2nd differences
+    true = w.mhe_times[w.mhe_times < w.t[-1] - 0.2]
+    assert len(events) == len(true)
+    assert np.std(np.array([e.t_mhe for e in events]) - true) < 0.03
+
+
 def test_mhe_refractory_and_prominence_block_double_detections():
     # a noisy, wobbly minimum: +-1.5 deg at 6 Hz on top of the cycle
     w = synth_walk(12.0, noise_deg=0.6, seed=4)
