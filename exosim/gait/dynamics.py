@@ -1,0 +1,347 @@
+"""Inverse dynamics of the reference motion with the contact forces distributed over the feet.
+
+For each reference sample (computed once, before the run, at the control rate) we find the
+generalized forces the motion needs (MuJoCo ``mj_inverse`` on a scratch copy of the world's
+model with contacts and equality constraints switched off: M qacc + c - passive), then the
+forces the stance feet must push on the ground with to supply the six root (pelvis free
+joint) components, and finally the joint torques that remain for the person's muscles:
+
+    qfrc_inverse = tau_joints + J_c^T f + J_cuff^T lambda + r_root
+
+- ``f``: a force at the bottom of every contact sphere of a stance foot that touches the
+  surface (<= 4 per foot), inside a linearised friction cone (``mu``, ``N_EDGES`` edges;
+  the normal force is >= 0, so the centre of pressure stays inside the sphere polygon);
+- ``lambda``: the exo cuffs' forces, which carry the exo links' load (their joints are not
+  actuated when the exo is transparent);
+- ``r_root``: what no admissible contact force can supply, the residual wrench the plan
+  needs. It is minimised with a heavy weight (a non-negative least squares per sample).
+
+Frames and units: generalized forces in MuJoCo's convention (root: force N in the world
+frame, then torque N m in the pelvis frame; hinges N m, + along the joint axis, i.e. the
+signs of :mod:`exosim.conventions`); contact forces N, world frame, acting on the foot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from exosim import conventions as cv
+from exosim.humanoid import foot_contact_geom_names, qualified
+
+import mujoco
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.optimize import nnls
+
+MU = 0.8  # friction coefficient used for planning (the model's is 1.0: margin against slip)
+N_EDGES = 4  # edges of the linearised friction cone
+CONTACT_GAP_M = 0.006  # a planned sphere counts as touching within this gap
+REG = 1e-3  # weight of the force-norm regularisation against the residual (dimensionless)
+SHARE_RAMP_S = 0.06  # a foot's load share ramps over this after contact / before toe off
+SMOOTH_S = 0.015  # sd of the Gaussian smoothing of reference velocities/accelerations, s
+FINE_DT_S = 0.0025  # grid the reference is smoothed on, s
+
+
+@dataclass(frozen=True)
+class Addresses:
+    """qpos/dof addresses of everything the reference sets (resolved once from a model)."""
+
+    root_qpos: int
+    root_dof: int
+    joint_qpos: np.ndarray  # (J,) human hinges in conventions order
+    joint_dof: np.ndarray  # (J,)
+    exo_qpos: np.ndarray  # (E,) exo_hip_l, exo_abd_l, exo_hip_r, exo_abd_r (empty: no exo)
+    exo_dof: np.ndarray
+    foot_body: tuple[int, int]  # [left, right]
+    sphere_geoms: np.ndarray  # (2, 4) geom ids [side, heel_med heel_lat toe_med toe_lat]
+    sphere_radius: float
+    cuff_sites: np.ndarray  # (E//2, 2) site ids [link site, thigh site] per side
+    cuff_bodies: np.ndarray  # (E//2, 2) body ids of those sites
+    pelvis: int
+
+    @classmethod
+    def resolve(cls, model: mujoco.MjModel, handles) -> Addresses:
+        names = cv.human_joint_names()
+        J = mujoco.mjtObj.mjOBJ_JOINT
+
+        def jid(name: str) -> int:
+            i = mujoco.mj_name2id(model, J, qualified(name))
+            if i < 0:
+                raise KeyError(f"compiled model has no joint {qualified(name)!r}")
+            return int(i)
+
+        eq, ed, sites = [], [], []
+        if handles.exo_motor:
+            for s in cv.SIDES:
+                for base in (cv.EXO_HIP, cv.EXO_ABD):
+                    j = jid(cv.sided(base, s))
+                    eq.append(int(model.jnt_qposadr[j]))
+                    ed.append(int(model.jnt_dofadr[j]))
+                eq_id = handles.cuff_eq[s]
+                obj1, obj2 = int(model.eq_obj1id[eq_id]), int(model.eq_obj2id[eq_id])
+                sites.append((obj1, obj2))
+        sites_a = np.array(sites, dtype=int).reshape(-1, 2)
+        spheres = np.array(
+            [
+                [
+                    mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, qualified(g))
+                    for g in foot_contact_geom_names(s)
+                ]
+                for s in cv.SIDES
+            ]
+        )
+        return cls(
+            root_qpos=handles.root_qpos,
+            root_dof=handles.root_dof,
+            joint_qpos=np.array([handles.joint_qpos[n] for n in names]),
+            joint_dof=np.array([handles.joint_dof[n] for n in names]),
+            exo_qpos=np.array(eq, dtype=int),
+            exo_dof=np.array(ed, dtype=int),
+            foot_body=(handles.foot["left"], handles.foot["right"]),
+            sphere_geoms=spheres,
+            sphere_radius=float(model.geom_size[spheres[0, 0], 0]),
+            cuff_sites=sites_a,
+            cuff_bodies=np.array(
+                [[model.site_bodyid[a], model.site_bodyid[b]] for a, b in sites_a], dtype=int
+            ).reshape(-1, 2),  # fmt: skip
+            pelvis=handles.pelvis,
+        )
+
+
+# --- pure helpers ------------------------------------------------------------
+def friction_pyramid(normal: np.ndarray, mu: float = MU, n_edges: int = N_EDGES) -> np.ndarray:
+    """(n_edges, 3) edge directions n + mu t_k of a linearised friction cone about ``normal``.
+
+    Any non-negative combination of the edges is a force inside the cone |f_t| <= mu f_n
+    (the pyramid is inscribed in the cone).
+    """
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    a = np.array([0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    t1 = np.cross(a, n)
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(n, t1)
+    mu_in = mu * math.cos(math.pi / n_edges)  # inscribed: the edge midpoints on the cone
+    ang = 2 * math.pi * np.arange(n_edges) / n_edges
+    edges = n + mu_in * (np.cos(ang)[:, None] * t1 + np.sin(ang)[:, None] * t2) / math.cos(
+        math.pi / n_edges
+    )
+    return edges
+
+
+def euler_quat_to_root_vel(quat_wxyz: np.ndarray, angvel_world: np.ndarray) -> np.ndarray:
+    """Free-joint angular velocity (pelvis frame, rad/s) from a world-frame angular velocity."""
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(quat_wxyz, float))
+    return R.reshape(3, 3).T @ angvel_world
+
+
+def distribute(
+    A: np.ndarray, b: np.ndarray, col_weight: np.ndarray, row_weight: np.ndarray, reg: float = REG
+) -> tuple[np.ndarray, np.ndarray]:
+    """Non-negative cone coefficients ``beta`` with ``A beta ~= b``; returns (beta, b - A beta).
+
+    Minimises ``|row_weight * (A beta - b)|^2 + reg * |col_weight * beta|^2`` over beta >= 0:
+    the residual is heavily penalised, large forces (weighted per column) mildly.
+    """
+    if A.shape[1] == 0:
+        return np.zeros(0), b.copy()
+    M = np.vstack([row_weight[:, None] * A, math.sqrt(reg) * np.diag(col_weight)])
+    y = np.concatenate([row_weight * b, np.zeros(A.shape[1])])
+    beta, _ = nnls(M, y, maxiter=50 * A.shape[1])
+    return beta, b - A @ beta
+
+
+def load_share(t: float, t_on: float, t_off: float, ramp: float = SHARE_RAMP_S) -> float:
+    """Smooth 0..1 weight of a stance foot: rises after contact ``t_on``, falls to toe off."""
+    u = min(max((t - t_on) / ramp, 0.0), 1.0)
+    v = min(max((t_off - t) / ramp, 0.0), 1.0) if math.isfinite(t_off) else 1.0
+    s = lambda x: x * x * (3 - 2 * x)  # noqa: E731
+    return max(s(u) * s(v), 0.0)
+
+
+# --- the reference as MuJoCo states ------------------------------------------------
+def reference_states(
+    adr: Addresses, model: mujoco.MjModel, ref, ts: np.ndarray, smooth_s: float = SMOOTH_S
+):
+    """(qpos (N, nq), qvel (N, nv), qacc (N, nv), samples) of the reference at times ``ts``.
+
+    Velocities and accelerations are Gaussian-smoothed over ``smooth_s`` seconds (sd): the
+    reference's accelerations have short spikes that no muscle would produce and that the
+    joint servos need not anticipate; positions are kept as they are. The exo joints follow
+    the thigh (exo_hip = hip_flex, exo_abd = -hip_add: coaxial hinges, opposite abduction
+    sign conventions).
+    """
+    ts = np.asarray(ts, float)
+    h = FINE_DT_S
+    pad = 4 * smooth_s + h
+    fine = np.arange(ts[0] - pad, ts[-1] + pad + h, h)
+    F = ref.sample_many(fine)
+    sig = smooth_s / h
+
+    def smooth(x):
+        return gaussian_filter1d(x, sig, axis=0, mode="nearest") if sig > 0 else x
+
+    def at(x):
+        return np.stack([np.interp(ts, fine, x[:, j]) for j in range(x.shape[1])], axis=1)
+
+    S = ref.sample_many(ts)
+    qd, qdd = at(smooth(F.qd)), at(smooth(F.qdd))
+    pv, pa = at(smooth(F.pelvis_vel)), at(smooth(F.pelvis_acc))
+    w = smooth(F.pelvis_angvel)
+    alpha = at(np.gradient(w, h, axis=0))
+    w = at(w)
+    n = len(ts)
+    qpos = np.tile(model.qpos0, (n, 1))
+    qvel = np.zeros((n, model.nv))
+    qacc = np.zeros((n, model.nv))
+    r, rd = adr.root_qpos, adr.root_dof
+    qpos[:, r : r + 3] = S.pelvis_pos
+    qpos[:, r + 3 : r + 7] = S.pelvis_quat
+    qvel[:, rd : rd + 3] = pv
+    qacc[:, rd : rd + 3] = pa
+    for i in range(n):
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, S.pelvis_quat[i])
+        Rt = R.reshape(3, 3).T
+        qvel[i, rd + 3 : rd + 6] = Rt @ w[i]
+        qacc[i, rd + 3 : rd + 6] = Rt @ alpha[i]
+    qpos[:, adr.joint_qpos] = S.q
+    qvel[:, adr.joint_dof] = qd
+    qacc[:, adr.joint_dof] = qdd
+    if len(adr.exo_qpos):
+        names = cv.human_joint_names()
+        for k, s in enumerate(cv.SIDES):
+            jf, ja = names.index(cv.sided("hip_flex", s)), names.index(cv.sided("hip_add", s))
+            for src, x, a in ((S.q, qpos, adr.exo_qpos), (qd, qvel, adr.exo_dof),
+                              (qdd, qacc, adr.exo_dof)):  # fmt: skip
+                x[:, a[2 * k]] = src[:, jf]
+                x[:, a[2 * k + 1]] = -src[:, ja]
+    return qpos, qvel, qacc, S
+
+
+@dataclass(frozen=True, eq=False)
+class FeedForward:
+    """Inverse dynamics of the reference at times ``t`` (s), (N,) leading dimension.
+
+    ``tau``: (N, J) human joint torques, N m, conventions order and signs. ``grf``: (N, 2, 3)
+    planned ground reaction force on each foot [left, right], N, world. ``residual``: (N, 6)
+    root generalized force no admissible contact could supply (force N world, torque N m
+    pelvis frame). ``qfrc_root``: (N, 6) what the root needed in all. ``n_contacts``: (N, 2)
+    spheres per foot that were allowed to push. ``gain``: (N, J, 6) joint-torque change per
+    unit extra root generalized force supplied through the stance contacts (balance
+    feedback; zero in flight).
+    """
+
+    t: np.ndarray
+    tau: np.ndarray
+    grf: np.ndarray
+    residual: np.ndarray
+    qfrc_root: np.ndarray
+    n_contacts: np.ndarray
+    gain: np.ndarray
+
+
+def _contact_jacobians(model, data, adr: Addresses, points, bodies):
+    nv = model.nv
+    out = np.zeros((len(points), 3, nv))
+    jr = np.zeros((3, nv))
+    for k, (p, b) in enumerate(zip(points, bodies, strict=True)):
+        mujoco.mj_jac(model, data, out[k], jr, p, int(b))
+    return out
+
+
+def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarray,
+                mu: float = MU, body_height_m: float = 1.75) -> FeedForward:  # fmt: skip
+    """:class:`FeedForward` of reference ``ref`` over ``route`` at times ``ts`` (s)."""
+    m = _scratch_model(model)
+    d = mujoco.MjData(m)
+    qpos, qvel, qacc, S = reference_states(adr, m, ref, ts)
+    n = len(ts)
+    nj = len(adr.joint_dof)
+    rd = adr.root_dof
+    root = np.arange(rd, rd + 6)
+    row_w = np.array([1.0, 1.0, 1.0, 2.0 / body_height_m, 2.0 / body_height_m, 2.0 / body_height_m])
+    tau = np.zeros((n, nj))
+    grf = np.zeros((n, 2, 3))
+    resid = np.zeros((n, 6))
+    qroot = np.zeros((n, 6))
+    ncon = np.zeros((n, 2), dtype=int)
+    gain = np.zeros((n, nj, 6))
+    r = adr.sphere_radius
+    plan = ref.plan
+    steps = {s: plan.of_side(s) for s in cv.SIDES}
+    for i in range(n):
+        d.qpos[:], d.qvel[:], d.qacc[:] = qpos[i], qvel[i], qacc[i]
+        mujoco.mj_inverse(m, d)
+        qf = d.qfrc_inverse.copy()
+        # exo cuffs carry the exo links' generalized force (their motors give none)
+        if len(adr.exo_dof):
+            Jc = []
+            for k in range(len(adr.cuff_sites)):
+                a, b = adr.cuff_sites[k]
+                ja, jb = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+                mujoco.mj_jacSite(m, d, ja, None, int(a))
+                mujoco.mj_jacSite(m, d, jb, None, int(b))
+                Jc.append(ja - jb)
+            Jeq = np.vstack(Jc)  # (3K, nv): force on the link site, minus on the thigh site
+            lam = np.linalg.lstsq(Jeq[:, adr.exo_dof].T, qf[adr.exo_dof], rcond=None)[0]
+            qf = qf - Jeq.T @ lam
+        # stance contacts: spheres of planned-stance feet that touch the surface
+        pts, bods, share, side_of = [], [], [], []
+        for k, s in enumerate(cv.SIDES):
+            if not S.contact[i, k]:
+                continue
+            t = float(ts[i])
+            f = max((f for f in steps[s] if f.t_contact <= t), key=lambda f: f.t_contact,
+                    default=None)  # fmt: skip
+            w = 1.0 if f is None else load_share(t, -1.0 if f.standing else f.t_contact,
+                                                 f.t_toe_off)  # fmt: skip
+            for g in adr.sphere_geoms[k]:
+                c = d.geom_xpos[g]
+                ground = float(route.height_at(c[0]))
+                if c[2] - r - ground < CONTACT_GAP_M:
+                    nrm = route.normal_at(float(c[0]))
+                    pts.append(c - r * nrm)
+                    bods.append(adr.foot_body[k])
+                    share.append(max(w, 0.02))
+                    side_of.append(k)
+        b = qf[root]
+        qroot[i] = b
+        if pts:
+            J = _contact_jacobians(m, d, adr, pts, bods)  # (P, 3, nv)
+            E = [friction_pyramid(route.normal_at(float(p[0])), mu) for p in pts]
+            # column c: generalized force of edge e of point p
+            cols = np.concatenate([J[p].T @ E[p].T for p in range(len(pts))], axis=1)  # (nv, PE)
+            cw = np.repeat(1.0 / np.array(share), N_EDGES) / (9.81 * 70.0 / 8)
+            beta, res = distribute(cols[root], b, cw, row_w)
+            fk = beta.reshape(len(pts), N_EDGES)
+            forces = np.einsum("pe,pej->pj", fk, np.array(E))
+            for p, k in enumerate(side_of):
+                grf[i, k] += forces[p]
+                ncon[i, k] += 1
+            qj = qf[adr.joint_dof] - (cols[adr.joint_dof] @ beta)
+            # balance feedback map: extra root force W supplied by min-norm contact forces
+            Jr = np.concatenate([J[p][:, root] for p in range(len(pts))], axis=0)  # (3P, 6)
+            Jj = np.concatenate([J[p][:, adr.joint_dof] for p in range(len(pts))], axis=0)
+            wts = np.repeat(np.array(share), 3)
+            # f = W_s Jr (Jr^T W_s Jr)^-1 W ; tau change = -Jj^T f
+            Ms = Jr.T @ (wts[:, None] * Jr) + 1e-6 * np.eye(6)
+            P = (wts[:, None] * Jr) @ np.linalg.inv(Ms)
+            gain[i] = -Jj.T @ P
+        else:
+            res = b
+            qj = qf[adr.joint_dof]
+        tau[i], resid[i] = qj, res
+    return FeedForward(ts.copy(), tau, grf, resid, qroot, ncon, gain)
+
+
+def _scratch_model(model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy of ``model`` without contacts and equality constraints (for mj_inverse)."""
+    import copy
+
+    m = copy.copy(model)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(
+        mujoco.mjtDisableBit.mjDSBL_EQUALITY
+    )
+    return m

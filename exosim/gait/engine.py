@@ -1,0 +1,312 @@
+"""The gait engine: a world driver that makes the person walk the scenario's route in physics.
+
+``GaitEngine()`` plans the footsteps and the reference motion from ``world.scenario``
+(:func:`exosim.gait.reference.reference_for_route` with the subject and the run's seed), and
+computes once, before the run, the inverse dynamics of that motion with the contact forces
+distributed over the stance feet (:func:`exosim.gait.dynamics.feedforward`). During the run:
+
+- every human joint is a servo with torque feed-forward: MuJoCo ``general`` actuators with
+  an affine bias, ``force = kp (ctrl - q) - kd qd`` clamped at the muscle's force range,
+  with ``ctrl = q_ref + (tau_ff + kd qd_ref) / kp``, so the force is
+  ``tau_ff + kp (q_ref - q) + kd (qd_ref - qd)``. MuJoCo's ``implicitfast`` integrates the
+  damping implicitly, so the gains are stable at 2 ms and no Python runs per physics step
+  beyond writing the interpolated control vector;
+- balance: a pelvis pose error (position and orientation against the reference) asks for a
+  corrective root wrench; the stance legs supply it through their contacts (the stance
+  Jacobian map of :class:`~exosim.gait.dynamics.FeedForward`, ``gain``), and a residual
+  wrench on the pelvis supplies what the plan could not plus a weak PD, clipped at
+  ``EngineConfig.residual_max_bw`` / ``residual_torque_max_bwh``. It is reported every
+  control tick (:attr:`GaitEngine.residual`);
+- the engine never reads the exo's torque: the exo acts on the thigh through its cuff and
+  the servos respond to the motion that results (a helpful exo lowers the human torque).
+
+A fall (pelvis below ``fall_height_fraction`` of standing height above the surface, or the
+trunk tilted more than ``fall_tilt_deg``) sets :attr:`GaitEngine.fell`; :attr:`done` is set
+at the end of the reference (or a fall). :func:`run_walk` runs the whole loop.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from exosim import conventions as cv
+from exosim.gait import dynamics as dyn
+from exosim.gait.reference import reference_for_route
+from exosim.humanoid import qualified, standing_pelvis_height
+
+import mujoco
+import numpy as np
+
+# Servo stiffness per kg of body mass, N m/rad/kg, per joint family; damping kd = kp * ratio.
+KP_PER_KG = dict(lumbar=12.0, hip=10.0, knee=10.0, ankle=10.0, shoulder=0.6, elbow=0.4)
+KD_RATIO_S = 0.04
+
+
+@dataclass(frozen=True)
+class EngineConfig:
+    """Gains and limits of the gait engine (SI units; bw = body weight, bwh = weight x height)."""
+
+    kp_scale: float = 2.5  # multiplies KP_PER_KG
+    kd_ratio_s: float = KD_RATIO_S
+    balance_omega: float = 3.0  # rad/s: pelvis position feedback bandwidth
+    balance_zeta: float = 1.0
+    balance_rot_omega: float = 5.0  # rad/s: pelvis orientation feedback bandwidth
+    leg_share: float = 0.5  # fraction of the balance wrench the stance legs are asked for
+    residual_pd_share: float = 1.0  # fraction of the balance wrench the residual carries
+    residual_max_bw: float = 0.30  # clip |F| of the residual, fraction of body weight
+    residual_torque_max_bwh: float = 0.08  # clip |T|, fraction of body weight x height
+    swing_lift_deg: float = 4.0  # extra hip/knee/ankle flexion (1:2:1) at mid-swing: clearance
+    warp_time_s: float = 1.0  # the reference clock catches up a pelvis lag over about this
+    warp_limit: float = 0.25  # the reference clock runs at 1 +- this
+    fall_height_fraction: float = 0.6
+    fall_tilt_deg: float = 60.0
+
+
+def _family(joint: str) -> str:
+    return joint.split("_")[0]
+
+
+class GaitEngine:
+    """:class:`exosim.world.HumanDriver` that walks the scenario's route (see module doc).
+
+    ``reference``: a prebuilt :class:`~exosim.gait.reference.ReferenceTrajectory`; None builds
+    it in :meth:`reset` from the world's scenario and ``seed`` (default: the scenario's).
+    """
+
+    def __init__(self, reference=None, config: EngineConfig | None = None, seed: int | None = None):
+        self.config = config or EngineConfig()
+        self._given_ref = reference
+        self.seed = seed
+        self.reference = reference
+        self.fell = False
+        self.done = False
+        self.residual = np.zeros(6)  # last applied [F (N, world), T (N m, world)] on the pelvis
+
+    # --- setup ------------------------------------------------------------------------------
+    def reset(self, world, rng: np.random.Generator) -> None:
+        sc = world.scenario
+        seed = sc.seed if self.seed is None else self.seed
+        if self._given_ref is None:
+            self.reference = reference_for_route(sc.route, sc.subject, seed)
+        ref = self.reference
+        m, d, h = world.model, world.data, world.handles
+        self.adr = dyn.Addresses.resolve(m, h)
+        self.dt_c = world.timing.control_dt_s
+        self.substeps = world.timing.substeps
+        n = int(math.ceil(ref.t_end / self.dt_c)) + 2
+        self.t_grid = np.arange(n) * self.dt_c
+        self.mass = float(m.body_mass.sum())
+        self.weight = self.mass * 9.81
+        self.height = sc.subject.height_m
+        ff = dyn.feedforward(m, self.adr, ref, sc.route, self.t_grid, body_height_m=self.height)
+        self.ff = ff
+        qpos, qvel, _, S = dyn.reference_states(self.adr, m, ref, self.t_grid)
+        names = cv.human_joint_names()
+        cfg = self.config
+        kp = np.array([KP_PER_KG[_family(j)] for j in names]) * cfg.kp_scale * self.mass
+        kd = kp * cfg.kd_ratio_s
+        self.kp, self.kd = kp, kd
+        self._acts = h.human_actuators
+        configure_servos(m, self._acts, kp, kd)
+        q_ref = qpos[:, self.adr.joint_qpos] + swing_lift(ref, self.t_grid, cfg.swing_lift_deg)
+        qd_ref = qvel[:, self.adr.joint_dof]
+        self._ctrl_ff = q_ref + (ff.tau + kd * qd_ref) / kp  # (N, J)
+        self._pel_pos = S.pelvis_pos
+        self._pel_quat = S.pelvis_quat
+        self._pel_vel = qvel[:, h.root_dof : h.root_dof + 3]
+        self._pel_angvel = S.pelvis_angvel  # world frame
+        self._route = sc.route
+        self._stand_h = standing_pelvis_height(sc.subject)
+        self._torso = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, qualified(cv.TORSO))
+        self._frac = np.arange(self.substeps) / self.substeps
+        # balance gains (per unit mass / inertia)
+        w, z = cfg.balance_omega, cfg.balance_zeta
+        self._k_lin, self._d_lin = self.mass * w * w, self.mass * 2 * z * w
+        inertia = self.mass * (0.25 * self.height) ** 2  # whole body about the pelvis, rough
+        wr = cfg.balance_rot_omega
+        self._k_rot, self._d_rot = inertia * wr * wr, inertia * 2 * z * wr
+        self._fmax = cfg.residual_max_bw * self.weight
+        self._tmax = cfg.residual_torque_max_bwh * self.weight * self.height
+        # initial state: the reference's quiet standing
+        d.qpos[:] = qpos[0]
+        d.qvel[:] = 0.0
+        self.fell = False
+        self.done = False
+        self.residual = np.zeros(6)
+        self._k = -1
+        self.tau = 0.0  # reference time, s (warped: follows the person's progress)
+        self._sub = 0
+        self._ctrl_steps = np.tile(self._ctrl_ff[0], (self.substeps, 1))
+        d.ctrl[self._acts] = self._ctrl_ff[0]
+        d.xfrc_applied[h.pelvis] = 0.0
+
+    # --- per physics step -------------------------------------------------------------------
+    def apply(self, world, t: float) -> None:
+        k = int(t / self.dt_c + 1e-6)
+        if k != self._k:
+            self._k = k
+            self._tick(world, k)
+            self._sub = 0
+        d = world.data
+        d.ctrl[self._acts] = self._ctrl_steps[min(self._sub, self.substeps - 1)]
+        self._sub += 1
+
+    def _at(self, table: np.ndarray, tau: float) -> np.ndarray:
+        """Linear interpolation of a per-tick ``table`` at reference time ``tau`` (s)."""
+        x = min(max(tau / self.dt_c, 0.0), len(self.t_grid) - 1.0)
+        i = min(int(x), len(self.t_grid) - 2)
+        f = x - i
+        return table[i] + f * (table[i + 1] - table[i])
+
+    def _tick(self, world, k: int) -> None:
+        """Control tick ``k`` (time k dt_c): reference clock, balance, residual, servo targets."""
+        d, h = world.data, world.handles
+        cfg = self.config
+        tau = self.tau
+        i = min(int(round(tau / self.dt_c)), len(self.t_grid) - 1)
+        rq, rd = h.root_qpos, h.root_dof
+        p = d.qpos[rq : rq + 3]
+        v = d.qvel[rd : rd + 3]
+        quat = d.qpos[rq + 3 : rq + 7]
+        R = d.xmat[h.pelvis].reshape(3, 3)
+        omega_w = R @ d.qvel[rd + 3 : rd + 6]
+        # pelvis pose error (world frame)
+        p_ref = self._at(self._pel_pos, tau)
+        v_ref = self._at(self._pel_vel, tau)
+        e_p = p_ref - p
+        e_v = v_ref - v
+        err = np.zeros(3)
+        mujoco.mju_subQuat(err, self._pel_quat[i], quat)  # rotation from actual to ref, body
+        e_r = R @ err
+        e_w = self._pel_angvel[i] - omega_w
+        F = self._k_lin * e_p + self._d_lin * e_v
+        T = self._k_rot * e_r + self._d_rot * e_w
+        # the stance legs supply the balance wrench through their contacts
+        W_body = np.concatenate([F, R.T @ T])  # root generalized force (force world, torque body)
+        dtau = cfg.leg_share * (self.ff.gain[i] @ W_body)
+        # residual: the plan's leftover + a share of the balance wrench, clipped
+        plan = self.ff.residual[i]
+        Fr = plan[:3] + cfg.residual_pd_share * F
+        Tr = R @ plan[3:] + cfg.residual_pd_share * T
+        Fr = _clip_norm(Fr, self._fmax)
+        Tr = _clip_norm(Tr, self._tmax)
+        # xfrc acts at the pelvis CoM: move the torque's reference point from the origin
+        com_off = d.xipos[h.pelvis] - d.xpos[h.pelvis]
+        d.xfrc_applied[h.pelvis, :3] = Fr
+        d.xfrc_applied[h.pelvis, 3:] = Tr - np.cross(com_off, Fr)
+        self.residual = np.concatenate([Fr, Tr])
+        # reference clock: runs slower while the pelvis lags the reference, faster if ahead
+        speed = max(float(v_ref[0]), 0.5)
+        rate = 1.0 - float(e_p[0]) / speed / cfg.warp_time_s if abs(v_ref[0]) > 0.2 else 1.0
+        rate = min(max(rate, 1.0 - cfg.warp_limit), 1.0 + cfg.warp_limit)
+        self.tau = tau + rate * self.dt_c
+        c0 = self._at(self._ctrl_ff, tau) + dtau / self.kp
+        c1 = self._at(self._ctrl_ff, self.tau) + dtau / self.kp
+        self._ctrl_steps = c0 + self._frac[:, None] * (c1 - c0)
+        # fall and end
+        ground = float(self._route.height_at(float(p[0])))
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(d.xmat[self._torso][8])))))
+        if p[2] - ground < self.config.fall_height_fraction * self._stand_h or (
+            tilt > self.config.fall_tilt_deg
+        ):
+            self.fell = True
+            self.done = True
+        if self.tau >= self.reference.t_end:
+            self.done = True
+
+
+def swing_lift(ref, ts: np.ndarray, lift_deg: float) -> np.ndarray:
+    """(N, J) joint offsets, rad: flexion of hip, knee, ankle in the ratio 1:2:1 (the foot's
+    pitch unchanged) growing as sin^2 over each planned swing, peak ``lift_deg`` mid-swing.
+    Raises the swing foot by about 0.4 m/rad x lift: margin against the foot's tracking error.
+    """
+    names = cv.human_joint_names()
+    out = np.zeros((len(ts), len(names)))
+    a = math.radians(lift_deg)
+    for s in cv.SIDES:
+        steps = ref.plan.of_side(s)
+        bump = np.zeros(len(ts))
+        for f0, f1 in zip(steps[:-1], steps[1:], strict=True):
+            if not math.isfinite(f0.t_toe_off):
+                continue
+            u = (ts - f0.t_toe_off) / (f1.t_contact - f0.t_toe_off)
+            m = (u > 0) & (u < 1)
+            bump[m] = np.sin(np.pi * u[m]) ** 2
+        for joint, ratio in (("hip_flex", 1.0), ("knee", 2.0), ("ankle_flex", 1.0)):
+            out[:, names.index(cv.sided(joint, s))] = ratio * a * bump
+    return out
+
+
+def _clip_norm(x: np.ndarray, limit: float) -> np.ndarray:
+    nrm = float(np.linalg.norm(x))
+    return x if nrm <= limit or nrm == 0 else x * (limit / nrm)
+
+
+def configure_servos(model: mujoco.MjModel, actuators: np.ndarray, kp, kd) -> None:
+    """Turn torque motors into servos: ``force = kp (ctrl - q) - kd qd``, force-limited.
+
+    Mutates ``model``: gain ``kp``, affine bias ``(0, -kp, -kd)``, control unlimited (the
+    force range still clamps the torque at the muscle's limit, N m).
+    """
+    a = np.asarray(actuators)
+    model.actuator_gaintype[a] = int(mujoco.mjtGain.mjGAIN_FIXED)
+    model.actuator_biastype[a] = int(mujoco.mjtBias.mjBIAS_AFFINE)
+    model.actuator_gainprm[a, :] = 0.0
+    model.actuator_gainprm[a, 0] = kp
+    model.actuator_biasprm[a, :] = 0.0
+    model.actuator_biasprm[a, 1] = -np.asarray(kp)
+    model.actuator_biasprm[a, 2] = -np.asarray(kd)
+    model.actuator_ctrllimited[a] = 0
+
+
+# --- the whole walk ------------------------------------------------------------
+@dataclass(eq=False)
+class WalkRun:
+    """What :func:`run_walk` leaves: the world (closed), engine, sensor log, truth, wall time."""
+
+    world: object
+    engine: GaitEngine
+    log: object
+    truth: object
+    wall_s: float
+
+
+def run_walk(scenario, seed: int | None = None, config: EngineConfig | None = None,
+             exo_command=None, progress=None) -> WalkRun:  # fmt: skip
+    """Walk ``scenario`` (to the end of the route, ``duration_s``, or a fall) and record it.
+
+    ``seed`` overrides the scenario's (reference, sensors). ``exo_command(engine, t)`` -> (2,)
+    N m, + = flexion, gives the exo's command each control tick (default: zero, transparent;
+    None is sent without exo). ``progress(sim_t, t_end)`` is called each tick (e.g. a bar).
+    ``wall_s`` covers the stepping loop (not the reference and inverse-dynamics setup).
+    """
+    import time
+
+    from exosim.gait.truth import TruthRecorder
+    from exosim.recording import RunLog
+    from exosim.world import World
+
+    engine = GaitEngine(config=config, seed=seed)
+    world = World(scenario, driver=engine)
+    try:
+        obs = world.reset(seed=seed)
+        truth = TruthRecorder(world, engine)
+        log = RunLog()
+        t_max = scenario.duration_s if scenario.duration_s is not None else math.inf
+        has_exo = world.exo_config is not None
+        t_end = min(engine.reference.t_end, t_max)
+        wall0 = time.perf_counter()
+        while not engine.done and obs.t < t_max - 1e-9:
+            cmd = None
+            if has_exo:
+                cmd = np.zeros(2) if exo_command is None else np.asarray(exo_command(engine, obs.t))
+            obs = world.step(cmd)
+            truth.record(world, engine)
+            log.add(obs, command_nm=cmd)
+            if progress is not None:
+                progress(obs.t, t_end)
+        wall = time.perf_counter() - wall0
+    finally:
+        world.close()
+    return WalkRun(world, engine, log, truth, wall)

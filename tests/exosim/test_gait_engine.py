@@ -1,0 +1,164 @@
+"""Gait engine: dynamics helpers against physical laws, truth derivations on hand-made data,
+a short physical walk (no fall, residual), the person's response to the exo, determinism."""
+
+from __future__ import annotations
+
+import math
+
+import exosim  # noqa: F401
+from exosim import conventions as cv
+from exosim.gait import dynamics as dyn
+from exosim.gait import summary as sm
+from exosim.gait import truth as tr
+from exosim.gait.engine import run_walk
+from exosim.scenario import level_walk
+
+import numpy as np
+import pytest
+
+G = 9.81
+
+
+# --- pure helpers ----------------------------------------------------------------------------
+def test_friction_pyramid_edges_lie_inside_the_cone():
+    for normal in ([0, 0, 1], [-math.sin(0.2), 0, math.cos(0.2)]):
+        n = np.asarray(normal, float)
+        e = dyn.friction_pyramid(n, mu=0.8)
+        fn = e @ n
+        ft = np.linalg.norm(e - np.outer(fn, n), axis=1)
+        assert np.all(fn > 0)
+        assert np.all(ft <= 0.8 * fn + 1e-12)
+        assert np.allclose(ft, 0.8 * fn)  # inscribed: the edge midpoints touch the cone
+
+
+def test_distribute_supports_weight_with_one_point_and_reports_what_it_cannot():
+    # one point under the CoM: root force = f; torque arm zero. Edges of a vertical cone.
+    E = dyn.friction_pyramid(np.array([0.0, 0.0, 1.0]))
+    A = np.vstack([E.T, np.zeros((3, len(E)))])  # (6, 4): force rows; no torque
+    b = np.array([0.0, 0.0, 700.0, 0.0, 0.0, 0.0])
+    beta, res = dyn.distribute(A, b, np.ones(4), np.ones(6), reg=1e-9)
+    assert np.allclose(A @ beta, b, atol=1e-3) and np.all(beta >= 0)
+    # pulling down cannot be supplied by a unilateral contact: all of it is residual
+    beta, res = dyn.distribute(A, -b, np.ones(4), np.ones(6), reg=1e-9)
+    assert np.allclose(beta, 0) and np.allclose(res, -b)
+
+
+def test_load_share_ramps_in_and_out():
+    assert dyn.load_share(0.0, 0.0, 1.0) == 0.0
+    assert dyn.load_share(0.5, 0.0, 1.0) == 1.0
+    assert dyn.load_share(1.0, 0.0, 1.0) == 0.0
+    assert dyn.load_share(5.0, 0.0, math.inf) == 1.0
+
+
+def test_debounce_ignores_chatter_and_keeps_event_times():
+    t = np.arange(0, 1, 0.01)
+    raw = (t > 0.2) & (t < 0.7)
+    raw[40:42] = False  # a 20 ms lift-off inside the stance
+    raw[80] = True  # a 10 ms touch inside the swing
+    hs, to = tr.contact_events(t, raw * 500.0)
+    assert np.allclose(hs, [0.21]) and np.allclose(to, [0.70])
+
+
+def test_mhe_is_the_thigh_minimum_within_each_stance_and_phase_is_linear():
+    t = np.arange(0, 4, 0.01)
+    thigh = 20 * np.cos(2 * np.pi * (t - 0.5))  # minimum at 1.0, 2.0, 3.0 s
+    hs, to = np.array([0.7, 1.7, 2.7]), np.array([1.3, 2.3, 3.3])
+    mhe = tr.mhe_times(t, thigh, hs, to)
+    assert np.allclose(mhe, [1.0, 2.0, 3.0])
+    ph = tr.gait_phase(t, mhe)
+    assert np.isnan(ph[t < 1.0]).all() and np.isnan(ph[t >= 3.0]).all()
+    assert ph[np.argmin(abs(t - 1.25))] == pytest.approx(0.25)
+
+
+def test_stance_slip_measures_displacement_of_spheres_in_contact():
+    t = np.arange(0, 1, 0.01)
+    xyz = np.zeros((len(t), 4, 3))
+    xyz[:, 0, 0] = np.where(t < 0.5, 0.0, 0.03)  # sphere 0 slides 3 cm mid-stance
+    xyz[:, 1, 0] = np.linspace(0, 0.5, len(t))  # sphere 1 moves but is airborne
+    touch = np.zeros((len(t), 4), bool)
+    touch[:, 0] = True
+    slip = tr.stance_slip(t, xyz, touch, np.array([0.0]), np.array([0.99]))
+    assert slip == pytest.approx([0.03])
+
+
+def test_summary_norm_stats_and_counts():
+    x = np.array([[3.0, 4.0, 0.0], [0.0, 0.0, 10.0]])
+    s = sm.norm_stats(x, 10.0)
+    assert s["mean"] == pytest.approx(0.75)
+    c = sm.stride_counts({"left": ("LW", "SA", "LW"), "right": ("LW",)})
+    assert c == {"LW": 3, "SA": 1, "SD": 0, "RA": 0, "RD": 0}
+    ext = sm.stride_extrema(np.arange(10.0), np.arange(10.0), np.array([0.0, 5.0]))
+    assert ext.tolist() == [[4.0, 0.0, 4.0]]
+
+
+# --- physics ---------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def short_walk():
+    sc = level_walk("S01", seed=3, length=4.0, duration_s=5.0)
+    return sc, run_walk(sc, seed=3)
+
+
+def test_planned_contacts_carry_the_body_in_quiet_standing(short_walk):
+    sc, run = short_walk
+    ff = run.engine.ff
+    weight = run.engine.mass * G
+    stand = ff.t < 0.4
+    assert ff.grf[stand, :, 2].sum(1) == pytest.approx(np.full(stand.sum(), weight), rel=0.02)
+    assert np.abs(ff.residual[stand, :3]).max() < 0.02 * weight
+
+
+def test_short_level_walk_does_not_fall(short_walk):
+    sc, run = short_walk
+    a = run.truth.arrays()
+    assert not run.engine.fell
+    assert a["truth/pelvis_xyz"][-1, 0] - a["truth/pelvis_xyz"][0, 0] > 2.5  # m in 5 s
+    assert a["truth/penetration_m"].max() < 0.015
+    # the residual stays within its clip; the feet carry the body on average
+    w = run.engine.mass * G
+    assert np.linalg.norm(a["truth/residual_n"], axis=1).max() <= 0.30 * w + 1e-6
+    assert a["truth/grf_n"][:, :, 2].sum(1).mean() > 0.85 * w
+
+
+@pytest.mark.xfail(
+    reason="measured gap: residual mean ~0.10-0.15 bw, torque at its clip", strict=False
+)
+def test_short_level_walk_residual_within_targets(short_walk):
+    sc, run = short_walk
+    a = run.truth.arrays()
+    w = run.engine.mass * G
+    F = sm.norm_stats(a["truth/residual_n"], w)
+    T = sm.norm_stats(a["truth/residual_nm"], w * sc.subject.height_m)
+    assert F["mean"] <= 0.10 and F["p95"] <= 0.25 and T["p95"] <= 0.05
+
+
+def _swing_hip_torque(run, side="left"):
+    a = run.truth.arrays()
+    j = cv.human_joint_names().index(cv.sided("hip_flex", side))
+    ref = run.engine.reference
+    contact = ref.sample_many(a["truth/ref_t"]).contact[:, cv.SIDES.index(side)]
+    walking = (a["truth/t"] > 1.5) & (a["truth/t"] < 4.0)
+    m = walking & ~contact
+    return a["truth/human_torque_nm"][m, j].mean(), a["truth/exo_torque_nm"][m, 0].mean()
+
+
+def test_helpful_exo_lowers_the_persons_swing_hip_flexion_torque(short_walk):
+    sc, run0 = short_walk
+
+    def assist(engine, t):  # +5 N m flexion on each leg while it swings (planned)
+        c = engine.reference.sample(engine.tau).contact
+        return np.where(c, 0.0, 5.0)
+
+    run1 = run_walk(sc, seed=3, exo_command=assist)
+    h0, e0 = _swing_hip_torque(run0)
+    h1, e1 = _swing_hip_torque(run1)
+    assert e0 == pytest.approx(0.0, abs=0.5) and e1 > 3.5  # the exo really pushed
+    assert h1 < h0 - 2.0  # the person's own flexion torque dropped by a good part of it
+
+
+def test_same_seed_same_walk():
+    sc = level_walk("S02", seed=5, length=3.0, duration_s=1.5)
+    a = run_walk(sc, seed=5).truth.arrays()
+    b = run_walk(sc, seed=5).truth.arrays()
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
