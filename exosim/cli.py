@@ -18,6 +18,7 @@ COMMAND_MODULES = [
     "exosim.commands.scenario",
     "exosim.commands.demo",
     "exosim.commands.walk",
+    "exosim.commands.walk",
     "exosim.commands.dataset",
     "forecaster.cli",
 ]
