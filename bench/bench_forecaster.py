@@ -25,7 +25,7 @@ import torch
 
 from forecaster.export import example_inputs, export_module
 from forecaster.model import CONFIGS, SFTIK
-from forecaster.registry import NeuralForecaster
+from forecaster.registry import NeuralForecaster, compile_for_inference
 
 
 def cpu_name() -> str:
@@ -67,6 +67,12 @@ def cpu_latency(name: str, repeats: int) -> dict[str, float]:
         rng.uniform(0.3, 6, (480, 640)),
     )
     t_predict = median_ms(lambda: f.predict(k, a, b), repeats)
+    compiled = compile_for_inference(model)
+    with torch.no_grad():
+        t0 = time.perf_counter()
+        compiled(*xs)  # compiles
+        t_compile_s = time.perf_counter() - t0
+        t_compiled = median_ms(lambda: compiled(*xs), repeats)
     with tempfile.TemporaryDirectory() as tmp:
         path = export_module(model, Path(tmp) / f"{name}.onnx")
         opts = ort.SessionOptions()
@@ -75,7 +81,13 @@ def cpu_latency(name: str, repeats: int) -> dict[str, float]:
         sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
         feed = {n: x.numpy() for n, x in zip(model.config.inputs, xs, strict=True)}
         t_ort = median_ms(lambda: sess.run(None, feed), repeats)
-    return {"torch_ms": t_torch, "predict_ms": t_predict, "onnxruntime_ms": t_ort}
+    return {
+        "torch_ms": t_torch,
+        "torch_compiled_ms": t_compiled,
+        "compile_s": t_compile_s,
+        "predict_ms": t_predict,
+        "onnxruntime_ms": t_ort,
+    }
 
 
 def gpu_epoch(n: int = 28_402, batch: int = 32) -> dict:
@@ -122,12 +134,16 @@ def main() -> None:
               f"| {r['seconds']:.1f} s | {r['strides_per_s']:.0f} strides/s |")  # fmt: skip
         return
     print(f"CPU: {cpu_name()}; torch {torch.__version__}; batch 1; one thread")
-    print("| config | torch forward (ms) | predict() incl. preprocessing (ms) | onnxruntime (ms) |")
-    print("|---|---|---|---|")
+    print(
+        "| config | torch eager (ms) | torch.compile (ms; compile s) | predict() incl. "
+        "preprocessing (ms) | onnxruntime (ms) |"
+    )
+    print("|---|---|---|---|---|")
     for name in args.configs:
         r = cpu_latency(name, args.repeats)
         print(
-            f"| {name} | {r['torch_ms']:.1f} | {r['predict_ms']:.1f} | {r['onnxruntime_ms']:.1f} |"
+            f"| {name} | {r['torch_ms']:.1f} | {r['torch_compiled_ms']:.1f}; "
+            f"{r['compile_s']:.0f} | {r['predict_ms']:.1f} | {r['onnxruntime_ms']:.1f} |"
         )
 
 

@@ -169,12 +169,17 @@ class NeuralForecaster(Forecaster):
         name: str,
         norm: Normalisation = PAPER_NORMALISATION,
         device: str = "cpu",
+        compile: bool = False,
     ):
         self.model = model.to(device).eval()
         self.name = name
         self.norm = norm
         self.device = device
         self.config = model.config
+        # torch.compile (inductor) with frozen, pre-packed weights: the paper config at batch 1
+        # on one CPU thread runs in ~89 ms instead of ~143 ms eager (BENCHMARKS.md), same
+        # outputs to ~1e-6; the first call compiles (~1 min for the paper config).
+        self._forward = compile_for_inference(self.model) if compile else self.model
 
     def _images(self, depth, color) -> np.ndarray:
         cfg, size = self.config, tuple(self.config.image_size)
@@ -196,7 +201,7 @@ class NeuralForecaster(Forecaster):
             for a in (kin, img_prev, img_next)
         ]
         with torch.no_grad():
-            y = self.model(*t)
+            y = self._forward(*t)
         return unit_to_angle(y.float().cpu().numpy())
 
     def predict_batch(
@@ -218,6 +223,11 @@ class NeuralForecaster(Forecaster):
             inx = data.images(b, "next", mode) if "image_next" in use else None
             out.append(self.forward_normalised(data.kin[b], ip, inx))
         return np.concatenate(out) if out else np.zeros((0, 100))
+
+
+def compile_for_inference(model: torch.nn.Module):
+    """``torch.compile`` for inference: inductor with frozen weights and weight pre-packing."""
+    return torch.compile(model, options={"freezing": True, "cpp.weight_prepack": True})
 
 
 Factory = Callable[..., Forecaster]
@@ -246,32 +256,35 @@ def load_forecaster(
     *,
     device: str = "cpu",
     untrained: bool = False,
+    compile: bool = False,
 ) -> Forecaster:
     """The forecaster called ``name`` (``family[:config]``), weights from ``checkpoint``.
 
     Without a checkpoint a learned model uses the bundled ``weights/<family>-<config>.pt``;
     if there is none, ``untrained=True`` gives freshly initialised weights (seed 0, for
-    plumbing tests), else ``CheckpointError``.
+    plumbing tests), else ``CheckpointError``. ``compile=True`` runs learned models through
+    ``torch.compile`` (see ``NeuralForecaster``; worth it for the paper config).
     """
     family = name.split(":", 1)[0]
     if family not in _REGISTRY:
         raise ConfigError(f"unknown forecaster {name!r}; choose one of {available_forecasters()}")
-    opts = {"device": device, "untrained": untrained}
+    opts = {"device": device, "untrained": untrained, "compile": compile}
     if ":" in name:
         opts["config"] = name.split(":", 1)[1]
     return _REGISTRY[family](checkpoint=None if checkpoint is None else str(checkpoint), **opts)
 
 
-def from_checkpoint(ckpt: Checkpoint, device: str = "cpu") -> Forecaster:
+def from_checkpoint(ckpt: Checkpoint, device: str = "cpu", compile: bool = False) -> Forecaster:
     """The forecaster stored in a loaded checkpoint (a learned model or terrain-mean)."""
     if ckpt.model == "terrain-mean":
         return TerrainMean({k: v.numpy() for k, v in ckpt.state_dict.items()})
     model = build_from_checkpoint(ckpt)
-    return NeuralForecaster(model, f"{ckpt.model}:{ckpt.config_name}", ckpt.normalisation, device)
+    name = f"{ckpt.model}:{ckpt.config_name}"
+    return NeuralForecaster(model, name, ckpt.normalisation, device, compile=compile)
 
 
 def _neural_factory(family: str) -> Factory:
-    def factory(checkpoint=None, *, config=None, device="cpu", untrained=False, **_):
+    def factory(checkpoint=None, *, config=None, device="cpu", untrained=False, compile=False, **_):
         from forecaster.train import resolve_device
         from forecaster.zoo import build_model, get_config
 
@@ -284,7 +297,9 @@ def _neural_factory(family: str) -> Factory:
             elif untrained:
                 get_config(family, cname)  # validates the name
                 torch.manual_seed(0)
-                return NeuralForecaster(build_model(family, cname), f"{family}:{cname}", device=dev)
+                return NeuralForecaster(
+                    build_model(family, cname), f"{family}:{cname}", device=dev, compile=compile
+                )
             else:
                 raise CheckpointError(
                     f"no checkpoint given for {family}:{cname} and none bundled at {bundled}; "
@@ -299,7 +314,7 @@ def _neural_factory(family: str) -> Factory:
                 raise CheckpointError(
                     f"{checkpoint}: config {ckpt.config_name!r}, asked for {config!r}"
                 )
-        return from_checkpoint(ckpt, dev)
+        return from_checkpoint(ckpt, dev, compile=compile)
 
     return factory
 

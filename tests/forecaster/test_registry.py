@@ -103,3 +103,14 @@ def test_a_registered_factory_is_found_by_name():
 def test_neural_and_reference_types():
     assert isinstance(load_forecaster("sftik:tiny", untrained=True), NeuralForecaster)
     assert isinstance(load_forecaster("last-stride"), LastStride)
+
+
+@pytest.mark.slow
+def test_compiled_forecaster_gives_the_eager_answer():
+    """compile=True (torch.compile, frozen pre-packed weights) changes speed, not the forecast."""
+    rng = np.random.default_rng(0)
+    k = rng.normal(size=(19, 87))
+    a, b = rng.uniform(0.3, 6, (120, 160)), rng.uniform(0.3, 6, (120, 160))
+    eager = load_forecaster("sftik:tiny", untrained=True).predict(k, a, b)
+    fast = load_forecaster("sftik:tiny", untrained=True, compile=True).predict(k, a, b)
+    np.testing.assert_allclose(fast, eager, atol=1e-4)
