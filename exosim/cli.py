@@ -18,7 +18,6 @@ COMMAND_MODULES = [
     "exosim.commands.scenario",
     "exosim.commands.demo",
     "exosim.commands.walk",
-    "exosim.commands.walk",
     "exosim.commands.dataset",
     "forecaster.cli",
 ]
