@@ -13,7 +13,9 @@ and ending level, the non-level ones drawn from ``config.terrains``
 (:func:`route_for_unit`). The person wears the exo (zero torque: transparent) with the
 default sensors; the driver (``scripted`` today, ``gait`` once the gait engine exists) moves
 them until the pelvis is ``STOP_BEFORE_END_M`` before the end of the route's end apron, the
-driver says ``done``, the subject's quota is met, or ``max_run_s`` passes. The MHEs come
+driver says ``done`` (one that sets ``fell`` loses the strides ending within
+``FALL_MARGIN_S`` of the fall), the subject's quota is met, or ``max_run_s`` passes. A run
+may hold no stride at all (an early fall); the manifest shows it. The MHEs come
 from ``config.segmentation`` (offline zero-phase by default) of the on-board thigh angles;
 samples are cut by :func:`exosim.strides.samples.assemble_samples`; the label of a stride
 is the driver's ``stride_label(t_start, t_end, side)`` if it has one, else the route's label
@@ -61,6 +63,7 @@ MANIFEST = "manifest.json"
 MANIFEST_VERSION = 1
 SCRIPTED_STRIDE_M = 0.9  # scripted motion: carried forward this far per stride
 GAIT_STRIDE_M = 1.4  # a generous human stride length, for sizing routes to a quota
+FALL_MARGIN_S = 1.0  # after a fall (driver.fell), strides ending this close to it are dropped
 
 
 @dataclass(frozen=True)
@@ -311,6 +314,9 @@ def simulate_unit(config: DatasetConfig, unit: Unit):
         streams, events, np.array(rec.frame_t), label_fn, subject=unit.subject,
         run=f"{unit.run:02d}", config=mhe,
     )  # fmt: skip
+    if getattr(driver, "fell", False) and rec.tick_t:  # the strides into a fall are not gait
+        t_fall = rec.tick_t[-1]
+        samples = [s for s in samples if s.t_end <= t_fall - FALL_MARGIN_S]
     if unit.quota is not None and len(samples) > unit.quota:
         keep = sorted(samples, key=lambda s: (s.t_end, s.side))[: unit.quota]
         kept = {id(s) for s in keep}
