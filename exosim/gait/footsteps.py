@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from exosim.anthropometry import SegmentLengths, segment_lengths
 from exosim.conventions import SIDES, Side, side_sign
 from exosim.errors import TerrainError
 from exosim.subjects import Subject
@@ -65,25 +66,36 @@ class LegGeometry:
     hip_width: float
     step_width: float
     contact_inset: float  # heel/toe contact points lie this far inside the sole's ends
+    foot_width: float = 0.0  # across the forefoot (contact spheres at +-0.25 / +-0.35 of it)
+
+    @staticmethod
+    def from_lengths(seg: SegmentLengths) -> LegGeometry:
+        """Geometry from the subject's body numbers (:mod:`exosim.anthropometry`, the same the
+        humanoid is built from); ball at 73 % of the foot, step width 0.07 of the height."""
+        return LegGeometry(
+            thigh=seg.thigh,
+            shank=seg.shank,
+            foot_length=seg.foot_length,
+            ankle_height=seg.ankle_height,
+            heel_back=seg.heel_to_ankle,
+            ball_fwd=0.73 * seg.foot_length - seg.heel_to_ankle,  # metatarsal heads
+            toe_fwd=seg.foot_length - seg.heel_to_ankle,
+            hip_width=seg.hip_width,
+            step_width=0.07 * seg.height,
+            contact_inset=seg.contact_radius,  # the humanoid's contact sphere radius
+            foot_width=seg.foot_width,
+        )
+
+    @staticmethod
+    def from_subject(subject: Subject) -> LegGeometry:
+        """Geometry of ``subject`` (:func:`exosim.anthropometry.segment_lengths`)."""
+        return LegGeometry.from_lengths(segment_lengths(subject))
 
     @staticmethod
     def from_height(height_m: float) -> LegGeometry:
-        """Geometry of a person ``height_m`` tall (thigh 0.245 h, shank 0.246 h, foot 0.152 h)."""
+        """Geometry of a person ``height_m`` tall (the anthropometry depends on height only)."""
         h = float(height_m)
-        foot = 0.152 * h
-        heel = 0.22 * foot  # ankle joint ahead of the heel (as exosim.humanoid)
-        return LegGeometry(
-            thigh=0.245 * h,
-            shank=0.246 * h,
-            foot_length=foot,
-            ankle_height=0.039 * h,
-            heel_back=heel,
-            ball_fwd=0.73 * foot - heel,  # metatarsal heads at 73 % of the foot length
-            toe_fwd=foot - heel,
-            hip_width=0.095 * h,
-            step_width=0.07 * h,
-            contact_inset=0.011 * h,  # the humanoid's contact sphere radius
-        )
+        return LegGeometry.from_subject(Subject("geometry", h, 22.0 * h * h, "male"))
 
     @property
     def leg_length(self) -> float:
@@ -330,7 +342,7 @@ def plan_footsteps(route, subject: Subject, rng: np.random.Generator) -> Footste
     ``route`` needs ``height_at(x)``, ``label_at(x)`` and ``segment_bounds`` (see
     :mod:`exosim.terrain`). The right foot moves first. Same ``rng`` state, same plan.
     """
-    geo = LegGeometry.from_height(subject.height_m)
+    geo = LegGeometry.from_subject(subject)
     var = float(subject.style.variability)
     segs = route_segments(route)
     if not segs:

@@ -33,7 +33,18 @@ import math
 from dataclasses import dataclass
 
 from exosim import conventions as cv
+from exosim.gait.com import BodyPose, G, body_com, lateral_lipm
 from exosim.gait.footsteps import Footstep, FootstepPlan, LegGeometry, plan_footsteps
+from exosim.gait.ik import (  # noqa: F401  (re-exported: the reference's geometry helpers)
+    foot_point,
+    hermite5,
+    leg_fk,
+    leg_ik,
+    leg_reach,
+    rotate_xz,
+    smoothstep,
+    sole_points,
+)
 from exosim.gait.templates import Template, subject_template, template_for
 from exosim.subjects import Subject
 
@@ -46,6 +57,7 @@ LEAD_FRACTION = 0.44  # at contact the leading ankle is at most this part of the
 STAIR_CLEARANCE_M = 0.05  # planned sole clearance over stair nosings (>= 3 cm asked)
 LEVEL_CLEARANCE_M = 0.02  # planned sole clearance over level ground and ramps
 STAND_KNEE_DEG = 2.0
+COM_ABOVE_PELVIS = 0.03  # whole-body CoM above the pelvis origin, fraction of height
 JOINT_NAMES = tuple(cv.human_joint_names())
 _J = {n: i for i, n in enumerate(JOINT_NAMES)}
 
@@ -55,72 +67,6 @@ _LAND = {"LW": 0.17, "RA": 0.10, "RD": 0.15, "SA": 0.0, "SD": -0.20}
 _TOE_OFF = {"LW": -0.95, "RA": -0.85, "RD": -0.80, "SA": -0.60, "SD": -0.50}
 _LAND_DUR = {"LW": 0.08, "RA": 0.08, "RD": 0.08, "SA": 0.0, "SD": 0.10}
 _PUSH_DUR = {"LW": 0.26, "RA": 0.26, "RD": 0.25, "SA": 0.22, "SD": 0.20}
-
-
-def smoothstep(u):
-    """Quintic 0 -> 1 on [0, 1] with zero first and second derivatives at both ends."""
-    u = np.clip(u, 0.0, 1.0)
-    return u**3 * (10 - 15 * u + 6 * u**2)
-
-
-def hermite5(u, p0, v0, a0, p1, v1, a1, T):
-    """Quintic Hermite at ``u`` in [0, 1] over duration T: positions, velocities (per s),
-    accelerations (per s^2) at both ends. Broadcasts over trailing dimensions of p."""
-    u = np.asarray(u)[:, None] if np.ndim(p0) else np.asarray(u)
-    u2, u3, u4, u5 = u * u, u**3, u**4, u**5
-    h0 = 1 - 10 * u3 + 15 * u4 - 6 * u5
-    h1 = u - 6 * u3 + 8 * u4 - 3 * u5
-    h2 = 0.5 * u2 - 1.5 * u3 + 1.5 * u4 - 0.5 * u5
-    h3 = 0.5 * u3 - u4 + 0.5 * u5
-    h4 = -4 * u3 + 7 * u4 - 3 * u5
-    h5 = 10 * u3 - 15 * u4 + 6 * u5
-    return h0 * p0 + h1 * T * v0 + h2 * T**2 * a0 + h3 * T**2 * a1 + h4 * T * v1 + h5 * p1
-
-
-def leg_fk(geo: LegGeometry, thigh, knee):
-    """Ankle minus hip (dx, dz), m, from world thigh angle and knee flexion, rad."""
-    sh = thigh - knee
-    dx = geo.thigh * np.sin(thigh) + geo.shank * np.sin(sh)
-    dz = -geo.thigh * np.cos(thigh) - geo.shank * np.cos(sh)
-    return dx, dz
-
-
-def leg_ik(geo: LegGeometry, dx, dz):
-    """(thigh, knee), rad, putting the ankle at (dx, dz) from the hip; knee flexed forward.
-
-    The distance is clipped into the reachable annulus (knee 0.5-170 deg).
-    """
-    L1, L2 = geo.thigh, geo.shank
-    d = np.hypot(dx, dz)
-    dmax = math.sqrt(L1**2 + L2**2 + 2 * L1 * L2 * math.cos(math.radians(0.5)))
-    dmin = math.sqrt(L1**2 + L2**2 + 2 * L1 * L2 * math.cos(math.radians(170.0)))
-    d = np.clip(d, dmin, dmax)
-    knee = np.pi - np.arccos(np.clip((L1**2 + L2**2 - d**2) / (2 * L1 * L2), -1, 1))
-    alpha = np.arccos(np.clip((L1**2 + d**2 - L2**2) / (2 * L1 * d), -1, 1))
-    return np.arctan2(dx, -dz) + alpha, knee
-
-
-def leg_reach(geo: LegGeometry, knee):
-    """Hip-to-ankle distance, m, at knee flexion ``knee`` (rad)."""
-    return np.sqrt(geo.thigh**2 + geo.shank**2 + 2 * geo.thigh * geo.shank * np.cos(knee))
-
-
-def sole_points(geo: LegGeometry, n: int = 7) -> np.ndarray:
-    """(n, 2) foot-frame (x, z) points along the sole from heel to toe, m."""
-    xs = np.linspace(-geo.heel_back, geo.toe_fwd, n)
-    return np.stack([xs, np.full(n, -geo.ankle_height)], axis=1)
-
-
-def foot_point(ankle_xz, pitch, local):
-    """World (x, z) of foot-frame point ``local`` (2,) for ankle positions (N, 2), pitch (N,)."""
-    c, s = np.cos(pitch), np.sin(pitch)
-    return np.stack(
-        [
-            ankle_xz[:, 0] + c * local[0] - s * local[1],
-            ankle_xz[:, 1] + s * local[0] + c * local[1],
-        ],
-        axis=1,
-    )
 
 
 @dataclass(frozen=True)
@@ -133,7 +79,10 @@ class ReferenceState:
     pitch + = anterior tilt). ``pelvis_angvel``: world frame, rad/s. ``phase``: [left, right]
     in [0, 1), 0 = MHE. ``label``: stride terrain per leg. ``contact``: [left, right] planned
     foot contact. ``ankle_pos``: (2, 3) planned ankle joint centres, m. ``thigh_deg``: thigh
-    angle per leg, deg, + = flexion.
+    angle per leg, deg, + = flexion. ``com``/``com_vel``/``com_acc``: whole-body centre of
+    mass of the planar segment model (:func:`exosim.gait.com.body_com`), m, m/s, m/s^2.
+    ``zmp``: (x, y) zero-moment point of that CoM on the support plane, m. ``foot_pitch``:
+    [left, right] sole pitch, rad, + = toes up.
     """
 
     t: float | np.ndarray
@@ -150,6 +99,11 @@ class ReferenceState:
     contact: np.ndarray
     ankle_pos: np.ndarray
     thigh_deg: np.ndarray
+    com: np.ndarray | None = None
+    com_vel: np.ndarray | None = None
+    com_acc: np.ndarray | None = None
+    zmp: np.ndarray | None = None
+    foot_pitch: np.ndarray | None = None
 
     def q_dict(self) -> dict[str, float]:
         return {n: self.q[..., i] for i, n in enumerate(JOINT_NAMES)}
@@ -252,12 +206,6 @@ def _template_channels(leg: _Leg, t: np.ndarray, g: np.ndarray) -> dict[str, np.
     return out
 
 
-def _rot(beta, x, z):
-    """Rotate foot-frame (x, z) by pitch beta (+ = toes up) into the world x-z plane."""
-    c, s = np.cos(beta), np.sin(beta)
-    return x * c - z * s, x * s + z * c
-
-
 def _stance_foot(plan: FootstepPlan, f: Footstep, t: np.ndarray):
     """Ankle (N, 2) x-z and pitch (N,) of footstep ``f`` at stance times ``t``.
 
@@ -292,8 +240,8 @@ def _stance_foot(plan: FootstepPlan, f: Footstep, t: np.ndarray):
     # The pivot is the centre of a contact sphere (radius ``contact_inset``, its bottom on
     # the surface when the foot is flat), so the sphere touches the same spot throughout.
     r = geo.contact_inset
-    pxw, pzw = _rot(ps, pivot, r)
-    ax, az = _rot(beta, pivot, -geo.ankle_height + r)
+    pxw, pzw = rotate_xz(ps, pivot, r)
+    ax, az = rotate_xz(beta, pivot, -geo.ankle_height + r)
     ankle = np.stack([f.x + pxw - ax, f.z + pzw - az], axis=1)
     return ankle, beta
 
@@ -464,13 +412,14 @@ def build_reference(
     pz = gaussian_filter1d(pz, 0.01 / GRID_DT_S, mode="nearest")
     k = 0.003
     pz = -k * np.logaddexp(-pz / k, -cap / k)  # smooth minimum
-    py = np.zeros(n)
-    for s in cv.SIDES:
-        c = contact[s]
-        py[c] += 0.3 * w[s][c] * foot_y[s][c]
-    py = gaussian_filter1d(
-        py / np.maximum(w["left"] + w["right"], 1e-6), 0.06 / GRID_DT_S, mode="nearest"
-    )
+    # Lateral: a linear inverted pendulum whose ZMP follows the stance foot (handed over
+    # through double support), about the support under it.
+    wsum = np.maximum(w["left"] + w["right"], 1e-9)
+    y_zmp = sum(w[s] * np.where(contact[s], foot_y[s], 0.0) for s in cv.SIDES) / wsum
+    ground_z = sum(w[s] * np.where(contact[s], ankle[s][:, 1], 0.0) for s in cv.SIDES) / wsum
+    ground_z = ground_z - geo.ankle_height
+    com_h = pz + COM_ABOVE_PELVIS * subject.height_m - ground_z
+    py = lateral_lipm(GRID_DT_S, y_zmp, com_h)
     pel = np.stack([px, py, pz], axis=1)
     hip = {s: pel + hip_off[s] for s in cv.SIDES}
 
@@ -575,31 +524,65 @@ def build_reference(
     q[:, _J["lumbar_flex"]] = trunk - tilt
     q[:, _J["lumbar_bend"]] = 0.8 * roll
     q[:, _J["lumbar_rot"]] = -0.7 * yaw
+    ankle3 = {s: np.column_stack([ankle[s][:, 0], foot_y[s], ankle[s][:, 1]]) for s in cv.SIDES}
+    knee3 = {
+        s: np.column_stack(
+            [
+                hip[s][:, 0] + geo.thigh * np.sin(TH[s]),
+                0.5 * (hip[s][:, 1] + foot_y[s]),
+                hip[s][:, 2] - geo.thigh * np.cos(TH[s]),
+            ]
+        )
+        for s in cv.SIDES
+    }
+    pose = BodyPose(
+        pelvis=pel,
+        trunk=trunk,
+        hip=hip,
+        knee=knee3,
+        ankle=ankle3,
+        foot_pitch=pitch,
+        shoulder={s: rad[s]["shoulder"] for s in cv.SIDES},
+        elbow={s: q[:, _J[cv.sided("elbow", s)]] for s in cv.SIDES},
+    )
     return ReferenceTrajectory(
         plan=plan,
         t=t,
         q=q,
         pelvis=pel,
         euler=np.stack([yaw, tilt, roll], axis=1),
-        ankle=np.stack(
-            [np.column_stack([ankle[s][:, 0], foot_y[s], ankle[s][:, 1]]) for s in cv.SIDES], 1
-        ),
+        ankle=np.stack([ankle3[s] for s in cv.SIDES], 1),
         thigh=np.stack([thigh_out[s] for s in cv.SIDES], 1),
         legs=legs,
+        com=body_com(subject, geo, pose),
+        foot_pitch=np.stack([pitch[s] for s in cv.SIDES], 1),
+        ground_z=ground_z[:, None],
     )
+
+
+def _cross2(a, b) -> float:
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
+def _zmp(com, acc, ground_z):
+    """(x, y) ZMP, m, of a point mass at ``com`` accelerating by ``acc`` over z = ground_z."""
+    k = (com[..., 2] - ground_z) / (G + acc[..., 2])
+    return com[..., :2] - k[..., None] * acc[..., :2]
 
 
 class ReferenceTrajectory:
     """Time-indexed reference of one walk; build with :func:`build_reference` or
     :func:`reference_for_route`. Times are simulation seconds from the start of the walk."""
 
-    def __init__(self, plan, t, q, pelvis, euler, ankle, thigh, legs):
+    def __init__(self, plan, t, q, pelvis, euler, ankle, thigh, legs, com, foot_pitch, ground_z):
         self.plan = plan
         self.t0, self.dt = float(t[0]), float(t[1] - t[0])
         self.t_end = float(t[-1])
         self._n = len(t)
         self._nq = q.shape[1]
-        data = np.column_stack([q, pelvis, euler, ankle.reshape(len(t), 6), thigh])
+        data = np.column_stack(
+            [q, pelvis, euler, ankle.reshape(len(t), 6), thigh, com, foot_pitch, ground_z]
+        )
         c = CubicSpline(t, data).c  # (4, n-1, m)
         self._c = np.ascontiguousarray(np.transpose(c, (1, 0, 2)))  # (n-1, 4, m)
         self._phase = {s: (legs[s].phase_t, legs[s].phase_v) for s in cv.SIDES}
@@ -673,6 +656,11 @@ class ReferenceTrajectory:
             contact=np.stack(contact, 1),
             ankle_pos=v[:, nq + 6 : nq + 12].reshape(-1, 2, 3),
             thigh_deg=np.degrees(v[:, nq + 12 : nq + 14]),
+            com=v[:, nq + 14 : nq + 17],
+            com_vel=d1[:, nq + 14 : nq + 17],
+            com_acc=d2[:, nq + 14 : nq + 17],
+            zmp=_zmp(v[:, nq + 14 : nq + 17], d2[:, nq + 14 : nq + 17], v[:, nq + 19]),
+            foot_pitch=v[:, nq + 17 : nq + 19],
         )
 
     def sample(self, t: float) -> ReferenceState:
@@ -712,7 +700,61 @@ class ReferenceTrajectory:
             contact=contact,
             ankle_pos=v[nq + 6 : nq + 12].reshape(2, 3),
             thigh_deg=np.degrees(v[nq + 12 : nq + 14]),
+            com=v[nq + 14 : nq + 17],
+            com_vel=d1[nq + 14 : nq + 17],
+            com_acc=d2[nq + 14 : nq + 17],
+            zmp=_zmp(v[nq + 14 : nq + 17], d2[nq + 14 : nq + 17], v[nq + 19]),
+            foot_pitch=v[nq + 17 : nq + 19],
         )
+
+    def contact_points(self, t: float) -> np.ndarray:
+        """(K, 3) world points, m, where the planned stance feet touch the ground at ``t``:
+        the bottoms of the humanoid's sole contact spheres (heel at +-0.25, toe at +-0.35 of
+        the foot width, as :mod:`exosim.humanoid`), only the heel pair during the heel
+        rocker and only the front pair during push-off (foot pitch more than 0.03 rad from
+        the footstep's incline), none that hangs over a stair nosing. K is 0, 2, 4, 6 or 8."""
+        st = self.sample(t)
+        geo = self.plan.geometry
+        r = geo.contact_inset
+        pts = []
+        for k, s in enumerate(cv.SIDES):
+            if not st.contact[k]:
+                continue
+            on = [f for f in self.plan.of_side(s) if f.t_contact <= t <= f.t_toe_off]
+            rel = st.foot_pitch[k] - (on[-1].pitch if on else 0.0)
+            beta = st.foot_pitch[k]
+            hx, tx = -geo.heel_back + r, geo.toe_fwd - r
+            use = [(hx, 0.25)] if rel > 0.03 else [(tx, 0.35)] if rel < -0.03 else [
+                (hx, 0.25), (tx, 0.35)]  # fmt: skip
+            a = st.ankle_pos[k]
+            # a heel or toe hanging over a nosing of its own tread touches nothing
+            edges = [xe for xe, ze in self.plan.stair_edges if on and abs(ze - on[-1].z) < 1e-3]
+            for lx, fy in use:
+                dx, dz = rotate_xz(beta, lx, -geo.ankle_height + r)
+                px = a[0] + dx
+                if any((on[-1].x - xe) * (px - xe) < 0 for xe in edges):
+                    continue
+                for sg in (1.0, -1.0):
+                    pts.append([px, a[1] + sg * fy * geo.foot_width, a[2] + dz - r])
+        return np.array(pts, float).reshape(-1, 3)
+
+    def support_polygon(self, t: float) -> np.ndarray:
+        """(V, 2) convex hull (x, y), m, counter-clockwise, of :meth:`contact_points`."""
+        p = self.contact_points(t)[:, :2]
+        if len(p) < 3:
+            return p
+        p = p[np.lexsort((p[:, 1], p[:, 0]))]
+
+        def half(pts):
+            h: list = []
+            for q in pts:
+                while len(h) >= 2 and _cross2(h[-1] - h[-2], q - h[-2]) <= 0:
+                    h.pop()
+                h.append(q)
+            return h
+
+        lower, upper = half(p), half(p[::-1])
+        return np.array(lower[:-1] + upper[:-1])
 
     def thigh_deg(self, side: str, ts) -> np.ndarray:
         """Reference thigh angle of leg ``side`` at times ``ts``, deg (+ = flexion)."""

@@ -189,3 +189,16 @@ def test_lw_template_matches_myoassist():
     hip = np.roll(hip, -i0)
     t = template_for("LW").eval("thigh", np.arange(100) / 100)
     assert np.sqrt(np.mean((t - hip) ** 2)) < 1.0
+
+
+def test_leg_geometry_is_de_leva():
+    from exosim.gait import LegGeometry
+
+    sub = get_subject("S06")
+    h = sub.height_m
+    geo = LegGeometry.from_subject(sub)
+    assert geo == LegGeometry.from_height(h)
+    assert geo.thigh == pytest.approx(0.245 * h) and geo.shank == pytest.approx(0.246 * h)
+    assert geo.foot_length == pytest.approx(0.152 * h)
+    assert geo.heel_back + geo.toe_fwd == pytest.approx(geo.foot_length)
+    assert geo.contact_inset == pytest.approx(0.011 * h)

@@ -197,3 +197,52 @@ def test_same_seed_same_reference(ref):
     ts = np.linspace(0, ref.t_end, 777)
     np.testing.assert_array_equal(ref.sample_many(ts).q, again.sample_many(ts).q)
     assert math.isclose(ref.t_end, again.t_end)
+
+
+def test_com_at_quiet_standing(ref):
+    # the whole-body CoM of standing adults lies at ~55-57 % of stature (Winter 2009), over
+    # the feet
+    s = ref.sample(0.2)
+    assert 0.54 * H < s.com[2] - ROUTE.height_at(-1.0) < 0.58 * H
+    assert abs(s.com[0] - s.ankle_pos[:, 0].mean()) < 0.06
+    assert abs(s.zmp[0] - s.com[0]) < 1e-3  # at rest (sideways: preparing the first step)
+    assert abs(s.zmp[1] - s.com[1]) < 0.01
+
+
+def test_lateral_sway_toward_the_stance_foot(ref, samples):
+    ts, b = samples
+    m = (ts > 2.0) & (ts < 3.6)  # level walking, steady
+    y = b.pelvis_pos[m, 1]
+    assert 0.02 < np.ptp(y) < 0.08  # humans: ~2-4 cm to each side
+    for f in ref.plan.footsteps[3:6]:  # mid single support: over the stance side
+        other = [g for g in ref.plan.footsteps if g.index == f.index + 1][0]
+        tm = 0.5 * (f.t_contact + other.t_contact) + 0.1
+        s = ref.sample(tm)
+        assert np.sign(s.pelvis_pos[1] - y.mean()) == cv.side_sign(f.side)
+
+
+def test_contact_points_touch_the_surface(ref):
+    for tt in np.linspace(1.5, ref.t_end - 1.5, 40):
+        p = ref.contact_points(tt)
+        assert len(p) in (0, 2, 4, 6, 8)
+        for x, _y, z in p:
+            assert abs(z - ROUTE.height_at(x)) < 4e-3, (tt, x, z)
+        poly = ref.support_polygon(tt)
+        if len(poly) >= 3:  # counter-clockwise hull: positive area
+            x, y = poly[:, 0], poly[:, 1]
+            assert 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) > 0
+
+
+def test_lateral_lipm_obeys_the_pendulum():
+    from exosim.gait.com import lateral_lipm
+
+    dt, h, f = 0.005, 0.95, 0.9  # s, m, Hz
+    t = np.arange(0, 20, dt)
+    target = 0.06 * np.sign(np.sin(2 * np.pi * f * t))
+    y = lateral_lipm(dt, target, np.full(len(t), h))
+    mid = slice(len(t) // 4, 3 * len(t) // 4)
+    # fundamental of the square wave (4/pi a) through the pendulum 1 / (1 + w^2 h / g)
+    w = 2 * np.pi * f
+    expect = 4 / np.pi * 0.06 / (1 + w**2 * h / 9.81)
+    amp = 2 * np.abs(np.mean(y[mid] * np.exp(-1j * w * t[mid])))
+    assert amp == pytest.approx(expect, rel=0.1)
