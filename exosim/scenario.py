@@ -209,6 +209,12 @@ SubjectModel = _model(
     _check_body,
 )
 RouteModel = _model("route", {k: (float, False) for k in ROUTE_BOUNDS}, ROUTE_BOUNDS)
+FaultModel = _model(
+    "fault",
+    {"kind": (str, True), "start_s": (float, True), "duration_s": (float, True),
+     "sensor": (str, False)},
+    {},
+)  # fmt: skip
 RandomModel = _model("random", {"segments": (int, True), "width": (float, False)}, RANDOM_BOUNDS)
 SEGMENT_MODELS = {
     kind: _model(kind, _dataclass_fields(cls), cls.BOUNDS) for kind, cls in SEGMENT_KINDS.items()
@@ -458,6 +464,33 @@ def _parse_sensors(raw, ctx, out):
     return SensorConfig(imu_noise=imu, **got)
 
 
+def _parse_faults(raw, ctx, out):
+    """``faults:`` a list of {kind, start_s, duration_s, sensor?} -> tuple of Fault."""
+    from exosim.errors import ConfigError
+    from exosim.faults import Fault
+
+    if raw is _MISSING or raw is None:
+        return ()
+    if not isinstance(raw, list):
+        out.add("faults", f"expected a list, got {_show(raw)}; allowed: a list of faults")
+        return None
+    faults = []
+    for i, item in enumerate(raw):
+        path = f"faults[{i}]"
+        if not isinstance(item, dict):
+            out.add(path, f"expected a mapping, got {_show(item)}; allowed: {{kind, start_s, "
+                    "duration_s, sensor}")  # fmt: skip
+            continue
+        got = _validate(FaultModel, item, path, out)
+        if got is None:
+            continue
+        try:
+            faults.append(Fault(**got))
+        except ConfigError as exc:
+            out.add(path, str(exc))
+    return tuple(faults)
+
+
 class _Missing:
     def __repr__(self) -> str:
         return "<missing>"
@@ -477,10 +510,11 @@ SECTIONS: dict[str, Parser] = {
     "exo": _parse_exo,
     "sensors": _parse_sensors,
     "scenery": _scalar("scenery", bool, None, False),
+    "faults": _parse_faults,  # -> Scenario.extras["faults"]
 }
 # Sections that fill Scenario's own fields ("route" and "terrain" together make its Route);
 # any later section's parsed value goes to Scenario.extras under its name.
-_BUILT_IN_SECTIONS = frozenset(SECTIONS)
+_BUILT_IN_SECTIONS = frozenset(SECTIONS) - {"faults"}
 
 
 def _parse(data: Any, source: str, stem: str, lines: dict[str, int]) -> Scenario:

@@ -1,0 +1,115 @@
+"""The closed loop: forecaster -> controller -> exo on a walking person, faults, scores."""
+
+from __future__ import annotations
+
+import json
+
+from exosim import conventions as cv
+from exosim.errors import ConfigError
+from exosim.faults import Fault
+from exosim.loop import ImuBuffer, LoopConfig, run_closed_loop
+from exosim.scenario import scenario_from_dict
+from exosim.scoring import pearson, resample, score
+from exosim.sensors.imu import ImuSample
+
+import numpy as np
+import pytest
+
+SHORT = {"name": "short", "seed": 2, "subject": "S01", "terrain": [{"level": {"length": 5.0}}]}
+
+
+@pytest.fixture(scope="module")
+def faulted_run():
+    """One short walk with every fault kind, each in its own window."""
+    faults = (
+        Fault("imu_dropout", 2.0, 0.3, "left_thigh"),
+        Fault("camera_blackout", 2.8, 0.6),
+        Fault("forecast_nan", 3.6, 1.2),
+        Fault("forecaster_error", 4.9, 1.2),
+    )
+    sc = scenario_from_dict(SHORT)
+    return run_closed_loop(sc, LoopConfig(forecaster="oracle"), faults=faults), faults
+
+
+def test_pure_helpers():
+    np.testing.assert_allclose(resample(np.array([0.0, 10.0]), 5), [0, 2.5, 5, 7.5, 10])
+    x = np.linspace(0, 1, 50)
+    assert pearson(x, 2 * x + 1) == pytest.approx(1.0)
+    assert pearson(x, -x) == pytest.approx(-1.0)
+    with pytest.raises(ConfigError, match="fault kind"):
+        Fault("gremlins", 1.0, 1.0)
+    with pytest.raises(ConfigError, match="duration_s"):
+        Fault("imu_dropout", 1.0, 0.0)
+    with pytest.raises(ConfigError, match="controller"):
+        LoopConfig(controller="pid")
+
+
+def test_imu_buffer_cuts_the_forecasters_19_channels():
+    buf = ImuBuffer()
+    for i in range(50):
+        t = i * 0.01
+        for k, name in enumerate(("left_thigh", "right_thigh", "back")):
+            acc = np.array([k + 0.1, k + 0.2, k + 0.3])
+            buf.add(ImuSample(t, name, acc, -acc * 100, angle_deg=10 * k + t, true_angle_deg=0.0))
+    kin = buf.stride("right", 0.1, 0.3)
+    assert kin.shape == (19, 21)  # samples 10..30 inclusive
+    np.testing.assert_allclose(kin[0], 10 + np.arange(10, 31) * 0.01)  # the right thigh angle
+    np.testing.assert_allclose(kin[1:4, 0], [0.1, 0.2, 0.3])  # acc X Y Z of the left thigh
+    np.testing.assert_allclose(kin[7:10, 0], [2.1, 2.2, 2.3])  # acc of the back
+    np.testing.assert_allclose(kin[10:13, 0], [-10, -20, -30])  # gyro of the left thigh
+
+
+def test_faults_never_stop_the_run_and_limits_hold(faulted_run):
+    run, faults = faulted_run
+    x = run.ticks
+    assert run.sim_s > 6.0 and not run.fell
+    assert np.all(np.abs(x["command_nm"]) <= run.peak_torque_limit_nm + 1e-9)
+    assert np.all(np.abs(x["exo_torque_nm"]) <= run.peak_torque_limit_nm + 1e-6)
+    rate = np.abs(np.diff(x["command_nm"], axis=0)) / np.diff(x["t"])[:, None]
+    assert rate.max() <= 400.0 + 1e-6  # TorqueLimits.rate_nm_per_s
+    handled = run.faults_handled
+    assert handled.get("forecaster_error", 0) >= 1
+    assert handled.get("forecast_rejected", 0) >= 1  # the NaN forecasts
+    assert handled.get("imu_stale", 0) >= 1 and handled.get("camera_stale", 0) >= 1
+
+
+@pytest.mark.parametrize("kind", ["imu_dropout", "camera_blackout"])
+def test_stale_sensors_ramp_the_torque_down(faulted_run, kind):
+    run, faults = faulted_run
+    f = next(f for f in faults if f.kind == kind)
+    x = run.ticks
+    # watchdog timeout (30 ms IMU / 200 ms camera) + the 100 ms fault ramp, one tick of slack
+    stated = (0.03 if kind == "imu_dropout" else 0.2) + 0.1 + 0.01
+    late = (x["t"] >= f.start_s + stated) & (x["t"] < f.start_s + f.duration_s)
+    assert late.any()
+    assert np.all(np.abs(x["command_nm"][late]) < 1e-6)
+
+
+def test_scores_have_the_documented_shape(faulted_run):
+    run, _ = faulted_run
+    s = score(run)
+    assert set(s) == {"overall", "terrain", "transitions"}
+    assert set(s["terrain"]) == set(cv.TERRAIN_LABELS)
+    o = s["overall"]
+    for key in ("forecast_rmse_deg", "tracking_rmse_deg", "phase_rmse_pct", "assist_fraction",
+                "exo_positive_work_j_per_stride", "interaction_force_rms_n", "peak_torque_nm",
+                "saturation_fraction", "strides", "faults_handled"):  # fmt: skip
+        assert key in o
+    assert o["strides"] == s["terrain"]["LW"]["strides"] >= 4
+    assert o["exo_positive_work_j_per_stride"] >= 0 >= o["exo_negative_work_j_per_stride"]
+    assert o["peak_torque_nm"] <= 20.0 + 1e-6
+
+
+def test_run_cli_prints_the_scores(tmp_path, capsys):
+    from exosim.cli import main
+
+    f = tmp_path / "s.yaml"
+    f.write_text(json.dumps({**SHORT, "terrain": [{"level": {"length": 3.0}}]}))
+    out = tmp_path / "out"
+    assert main(["run", str(f), "--forecaster", "oracle", "--out", str(out), "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    for key in ("scenario", "subject", "seed", "forecaster", "controller", "fell",
+                "realtime_factor", "overall", "terrain", "transitions"):  # fmt: skip
+        assert key in got
+    assert got["overall"]["human_hip_torque_rms_change_pct"] is not None  # zero-torque baseline
+    assert (out / "scores.json").is_file() and (out / "loop.npz").is_file()
