@@ -5,15 +5,16 @@ maximum hip extension (MHE, the thigh angle's minimum) to the next; phase 0 = MH
 phase -> 1 at the next MHE. Every estimator has one interface::
 
     est.reset()
-    est.update(sample: ThighSample, t: float, mhe_event: bool | None = None) -> PhaseEstimate
+    est.update(sample: ThighSample, t: float, mhe_event=None) -> PhaseEstimate
 
 ``sample`` is the leg's thigh IMU at time ``t`` (s): ``angle_deg`` (+ = flexion) and the
 sagittal flexion rate ``rate_dps`` (deg/s, + = flexing). The runner builds it from
 ``exosim.sensors.imu.ImuSample``: ``ThighSample(s.t, s.angle_deg, -s.gyro_dps[1])``: the
 thigh IMU's flexion axis is its site's -y axis (``IMU_AXIS_SIGN``), so the flexion rate is
 ``-gyro_y``. ``mhe_event``: None (default) lets the estimator's own causal
-:class:`~controllers.mhe.MheDetector` find the MHEs; True / False feed the caller's events
-(True = an MHE at ``t``). Use one way for a whole run.
+:class:`exosim.strides.mhe.OnlineMheDetector` (the world side's stride segmentation) find
+the MHEs; True / False feed the caller's events (True = an MHE at ``t``; a number = an MHE
+found by the caller's detector at that earlier time, s). Use one way for a whole run.
 
 Estimators
 ----------
@@ -38,13 +39,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
+
+from exosim.strides.mhe import MheConfig, MheEvent, OnlineMheDetector
 
 import numpy as np
 
 from controllers.errors import ControllerConfigError, ControllerInputError
-from controllers.mhe import MheConfig, MheDetector, MheEvent
 
 PHASE_MAX = math.nextafter(1.0, 0.0)  # phases live in [0, 1)
 TWO_PI = 2.0 * math.pi
@@ -142,7 +144,7 @@ class PhaseEstimator(Protocol):
     def reset(self) -> None: ...
 
     def update(
-        self, sample: ThighSample, t: float, mhe_event: bool | None = None
+        self, sample: ThighSample, t: float, mhe_event: bool | float | None = None
     ) -> PhaseEstimate: ...
 
 
@@ -154,7 +156,7 @@ class StrideConfig:
     initial_stride_s: float = 1.1  # before the first stride is measured (level walking)
     min_stride_s: float = 0.5  # stride times outside [min, max] are ignored (missed MHE ...)
     max_stride_s: float = 3.0
-    mhe: MheConfig = MheConfig()
+    mhe: MheConfig = field(default_factory=MheConfig)
 
     def __post_init__(self) -> None:
         if self.n_strides < 1:
@@ -171,7 +173,7 @@ class StrideTimer:
 
     def __init__(self, config: StrideConfig | None = None):
         self.config = config or StrideConfig()
-        self.detector = MheDetector(self.config.mhe)
+        self.detector = OnlineMheDetector(self.config.mhe)
         self.reset()
 
     def reset(self) -> None:
@@ -190,24 +192,27 @@ class StrideTimer:
             return 0.0
         return float(np.std(self.strides) / np.mean(self.strides))
 
-    def update(self, sample: ThighSample, t: float, mhe_event: bool | None) -> MheEvent | None:
+    def update(
+        self, sample: ThighSample, t: float, mhe_event: bool | float | None
+    ) -> MheEvent | None:
         if not (math.isfinite(t) and math.isfinite(sample.angle_deg)):
             raise ControllerInputError(
                 "phase update needs a finite time and angle, got "
                 f"t={t!r}, angle={sample.angle_deg!r}"
             )
         if mhe_event is None:
-            event = self.detector.update(sample.angle_deg, t)
-        elif mhe_event:
-            event = MheEvent(t_mhe=float(t), t_detected=float(t), angle_deg=sample.angle_deg)
-        else:
+            event = self.detector.step(t, sample.angle_deg)
+        elif mhe_event is False:
             event = None
+        else:  # True: an MHE now; a number: an MHE detected elsewhere at that time (s)
+            t_mhe = float(t) if mhe_event is True else float(mhe_event)
+            event = MheEvent(index=-1, t=t_mhe, angle_deg=sample.angle_deg, t_confirmed=float(t))
         if event is not None:
             if self.last_mhe_t is not None:
-                dt = event.t_mhe - self.last_mhe_t
+                dt = event.t - self.last_mhe_t
                 if self.config.min_stride_s <= dt <= self.config.max_stride_s:
                     self.strides.append(dt)
-            self.last_mhe_t = event.t_mhe
+            self.last_mhe_t = event.t
         return event
 
 
@@ -225,7 +230,9 @@ class TimeBasedPhase:
     def reset(self) -> None:
         self.timer.reset()
 
-    def update(self, sample: ThighSample, t: float, mhe_event: bool | None = None) -> PhaseEstimate:
+    def update(
+        self, sample: ThighSample, t: float, mhe_event: bool | float | None = None
+    ) -> PhaseEstimate:
         event = self.timer.update(sample, t, mhe_event)
         T = self.timer.stride_time_s
         if self.timer.last_mhe_t is None:
@@ -314,7 +321,9 @@ class AdaptiveOscillatorPhase:
             self.omega = min(max(self.omega + h * c.nu_omega * fn * cos1, lo), hi)
             self._res2 += h * 0.5 * (fn * fn - self._res2)  # ~2 s average
 
-    def update(self, sample: ThighSample, t: float, mhe_event: bool | None = None) -> PhaseEstimate:
+    def update(
+        self, sample: ThighSample, t: float, mhe_event: bool | float | None = None
+    ) -> PhaseEstimate:
         event = self.timer.update(sample, t, mhe_event)
         theta = float(sample.angle_deg)
         if self.t_prev is None:
@@ -329,7 +338,7 @@ class AdaptiveOscillatorPhase:
         raw = self.phis[0] / TWO_PI
         T = TWO_PI / self.omega
         if event is not None:
-            at_mhe = (raw - (t - event.t_mhe) / T) % 1.0
+            at_mhe = (raw - (t - event.t) / T) % 1.0
             w = 1.0 if self.offset is None else self.config.offset_weight
             self.offset = at_mhe if self.offset is None else circular_blend(self.offset, at_mhe, w)
         if self.offset is None:
@@ -453,7 +462,9 @@ class PhasePortraitPhase:
         z = (1 - f) * self.table[i0 % bins] + f * self.table[(i0 + 1) % bins]
         return (raw + math.atan2(z.imag, z.real) / TWO_PI) % 1.0
 
-    def update(self, sample: ThighSample, t: float, mhe_event: bool | None = None) -> PhaseEstimate:
+    def update(
+        self, sample: ThighSample, t: float, mhe_event: bool | float | None = None
+    ) -> PhaseEstimate:
         if not math.isfinite(sample.rate_dps):
             raise ControllerInputError(f"rate_dps must be finite, got {sample.rate_dps!r}")
         prev_mhe = self.timer.last_mhe_t
@@ -467,9 +478,9 @@ class PhasePortraitPhase:
         if event is not None and prev_mhe is not None:
             self._commit_stride()
             if c.linearise and self.timer.strides:
-                self._learn_table(prev_mhe, event.t_mhe)
+                self._learn_table(prev_mhe, event.t)
         elif event is not None:
-            self._buf = [x for x in self._buf if x[0] >= event.t_mhe]
+            self._buf = [x for x in self._buf if x[0] >= event.t]
         if self.norm is not None:
             tc, wc, ts, ws = self.norm
         else:
@@ -479,7 +490,7 @@ class PhasePortraitPhase:
         raw = phase_portrait_angle(th, om, (tc, wc), (ts, ws))
         T = self.timer.stride_time_s
         if event is not None:
-            at_mhe = (raw - (t - event.t_mhe) / T) % 1.0
+            at_mhe = (raw - (t - event.t) / T) % 1.0
             w = 1.0 if self.offset is None else c.offset_weight
             self.offset = at_mhe if self.offset is None else circular_blend(self.offset, at_mhe, w)
         if self.offset is None:

@@ -218,7 +218,7 @@ class ExoAssist:
         leg = self.legs[side]
         ev = leg.detector.step(s.t, s.angle_deg)
         sample = ThighSample.from_imu(s)
-        leg.phase = leg.estimator.update(sample, s.t, mhe_event=ev is not None)
+        leg.phase = leg.estimator.update(sample, s.t, mhe_event=ev.t if ev is not None else False)
         leg.theta_rad = math.radians(sample.angle_deg)
         leg.omega_rad_s = math.radians(sample.rate_dps)
         if ev is not None:

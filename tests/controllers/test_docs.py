@@ -5,7 +5,7 @@ import importlib
 
 import pytest
 
-MODULES = ["base", "mhe", "phase", "impedance", "baselines", "safety", "metrics"]
+MODULES = ["base", "phase", "impedance", "baselines", "safety", "metrics"]
 
 
 @pytest.mark.parametrize("name", MODULES)

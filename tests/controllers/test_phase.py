@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from controllers.errors import ControllerConfigError, ControllerInputError
-from controllers.mhe import MheConfig, MheDetector
 from controllers.phase import (
     ESTIMATORS,
     AdaptiveOscillatorPhase,
@@ -85,59 +84,6 @@ def test_thigh_sample_from_imu_uses_minus_gyro_y():
     assert ThighSample.from_imu(s) == ThighSample(1.0, 12.0, 50.0)
     with pytest.raises(ControllerInputError, match="'nose'"):
         ThighSample.from_imu(ImuSample(1.0, "nose", np.zeros(3), np.zeros(3), 0.0, 0.0))
-
-
-# --- MHE detector --------------------------------------------------------------------------
-def test_lowpass_is_a_30hz_butterworth():
-    from scipy import signal
-
-    det = MheDetector()
-    _, h = signal.sosfreqz(det.sos, worN=[1.0, 30.0], fs=100.0)
-    assert abs(h[0]) == pytest.approx(1.0, abs=1e-3)
-    assert abs(h[1]) == pytest.approx(1 / math.sqrt(2), abs=1e-6)  # -3 dB at the cut-off
-    assert 0.0 < det.filter_delay_s < 0.01
-
-
-def test_mhe_detector_finds_each_true_mhe_once(steady):
-    det = MheDetector()
-    events = [
-        e for e in (det.update(a, t) for t, a in zip(steady.t, steady.angle_deg, strict=True)) if e
-    ]
-    true = steady.mhe_times[steady.mhe_times < steady.t[-1] - 0.2]
-    assert len(events) == len(true)
-    err = np.array([e.t_mhe for e in events]) - true
-    assert np.max(np.abs(err)) < 0.05 and abs(np.mean(err)) < 0.01
-    delays = np.array([e.delay_s for e in events])
-    assert np.all(delays > 0) and np.all(delays <= det.config.max_delay_s + 0.011)
-    print(f"MHE timing error {1000 * np.std(err):.1f} ms sd, delay {1000 * delays.mean():.0f} ms")
-
-
-def test_mhe_detector_adapts_its_rise_to_the_noise():
-    w = synth_walk(30.0, noise_deg=1.0, seed=8)  # 1 deg white noise (the fixture's is 0.3)
-    det = MheDetector()
-    events = [e for e in (det.update(a, t) for t, a in zip(w.t, w.angle_deg, strict=True)) if e]
-    assert det.noise_deg == pytest.approx(1.0, rel=0.25)  # estimated from 2nd differences
-    true = w.mhe_times[w.mhe_times < w.t[-1] - 0.2]
-    assert len(events) == len(true)
-    assert np.std(np.array([e.t_mhe for e in events]) - true) < 0.03
-
-
-def test_mhe_refractory_and_prominence_block_double_detections():
-    # a noisy, wobbly minimum: +-1.5 deg at 6 Hz on top of the cycle
-    w = synth_walk(12.0, noise_deg=0.6, seed=4)
-    wobble = 1.5 * np.sin(2 * np.pi * 6.0 * w.t)
-    det = MheDetector()
-    n = sum(det.update(a, t) is not None for t, a in zip(w.t, w.angle_deg + wobble, strict=True))
-    assert n == len(w.mhe_times[w.mhe_times < 11.8])
-    det = MheDetector(MheConfig(prominence_deg=60.0))  # swing smaller than required: none
-    assert all(det.update(a, t) is None for t, a in zip(w.t, w.angle_deg, strict=True))
-
-
-def test_mhe_config_rejects_cutoff_above_nyquist():
-    with pytest.raises(ControllerConfigError, match="60"):
-        MheConfig(cutoff_hz=60.0)
-    with pytest.raises(ControllerInputError, match="nan"):
-        MheDetector().update(float("nan"), 0.0)
 
 
 # --- estimators ----------------------------------------------------------------------------
