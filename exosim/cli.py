@@ -19,6 +19,7 @@ COMMAND_MODULES = [
     "exosim.commands.demo",
     "exosim.commands.walk",
     "exosim.commands.dataset",
+    "exosim.commands.view",
     "exosim.commands.run",
     "forecaster.cli",
 ]

@@ -4,10 +4,12 @@ The person is carried along the scenario's route while the legs swing (``exosim.
 the exo assists the swing with a small sinusoidal torque; every sensor runs at its default
 rate. Writes ``log.npz``, ``summary.json`` and ``demo.png`` (IMU angles on-board vs true,
 gyro, exo torque and cuff force, depth frames) to ``--out`` and prints a summary table.
+``--rerun FILE.rrd`` also records the run for the rerun viewer (``exosim view FILE.rrd``):
+terrain, body, exo torque, depth, IMUs, true thigh angle and exo command on ``sim_time``.
 
 Example::
 
-    exosim demo scenarios/stairs.yaml --seconds 6 --out runs/demo
+    exosim demo scenarios/stairs.yaml --seconds 6 --out runs/demo --rerun runs/demo/demo.rrd
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from pathlib import Path
 
 from exosim import conventions as cv
 from exosim.io import save_figure, write_json
+from exosim.recordings import add_rerun_arguments
 
 import numpy as np
 
@@ -38,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--subject", default=None, help="override the scenario's subject (S01..S10)")
     p.add_argument("--out", default="runs/demo", help="output folder (default runs/demo)")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout only")
+    add_rerun_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -46,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
 
     from exosim.errors import ConfigError
     from exosim.recording import RunLog
+    from exosim.recordings import recorder_from_args
     from exosim.scenario import load_scenario
     from exosim.scripted import ScriptedDriver
     from exosim.subjects import get_subject
@@ -58,6 +63,8 @@ def run(args: argparse.Namespace) -> int:
         scenario = replace(scenario, subject=get_subject(args.subject))
     world = World(scenario, driver=ScriptedDriver())
     obs = world.reset(seed=args.seed)
+    recorder = recorder_from_args(world, args)
+    recorder.log_tick(obs)
     log = RunLog()
     h = world.handles
     n_ticks = round(args.seconds / world.timing.control_dt_s)
@@ -72,6 +79,13 @@ def run(args: argparse.Namespace) -> int:
         obs = world.step(cmd)
         thigh = [math.degrees(h.thigh_angle(world.data, s)) for s in cv.SIDES]
         log.add(obs, command_nm=cmd, thigh_deg=thigh)
+        extras = {f"thigh/{s}/actual_deg": a for s, a in zip(cv.SIDES, thigh, strict=True)}
+        recorder.log_tick(obs, extras={**extras, "exo/command_nm": cmd})
+        for smp in obs.imu:  # the thigh IMUs' on-board estimate beside the truth
+            if smp.sensor.endswith("_thigh"):
+                side = smp.sensor.removesuffix("_thigh")
+                recorder.log_scalars(smp.t, {f"thigh/{side}/onboard_deg": smp.angle_deg})
+    recorder.close()
     wall = time.perf_counter() - wall0
     world.close()
     out = Path(args.out)
