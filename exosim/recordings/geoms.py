@@ -27,7 +27,6 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 INFINITE_PLANE_HALF_M = 50.0  # drawn half extent of a MuJoCo plane of size 0
 PLANE_HALF_THICKNESS_M = 0.001  # the plane's box reaches this far below its surface
@@ -67,12 +66,34 @@ class GeomBatch:
 def quat_xyzw(xmat: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 9) row-major (MuJoCo's ``xmat``) -> unit quaternions (..., 4).
 
-    Rerun's order (x, y, z, w), w >= 0.
+    Rerun's order (x, y, z, w), w >= 0. Shepperd's method, vectorised: each row uses the
+    largest of 4w^2, 4x^2, 4y^2, 4z^2 as its pivot, so no component comes from a
+    difference of nearly equal numbers.
     """
     m = np.asarray(xmat, dtype=float)
     lead = m.shape[:-1]
-    q = Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat()  # (x, y, z, w)
+    m = m.reshape(-1, 9)
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = m.T
+    pivots = np.stack(
+        [1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22],
+        axis=1,
+    )
+    k = np.argmax(pivots, axis=1)
+    s = 2.0 * np.sqrt(np.maximum(pivots[np.arange(len(k)), k], 1e-300))
+    a, b, c = m21 - m12, m02 - m20, m10 - m01  # 4 w (x, y, z)
+    d, e, f = m01 + m10, m02 + m20, m12 + m21  # 4 (xy, xz, yz)
+    cand = np.stack(  # (N, 4 pivots, x y z w)
+        [
+            np.stack([a / s, b / s, c / s, s / 4], axis=1),
+            np.stack([s / 4, d / s, e / s, a / s], axis=1),
+            np.stack([d / s, s / 4, f / s, b / s], axis=1),
+            np.stack([e / s, f / s, s / 4, c / s], axis=1),
+        ],
+        axis=1,
+    )
+    q = cand[np.arange(len(k)), k]
     q *= np.where(q[:, 3:4] < 0, -1.0, 1.0)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
     return q.reshape(*lead, 4)
 
 

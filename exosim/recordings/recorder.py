@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -355,7 +356,10 @@ class RerunRecorder:
             return self.path
         self._closed = True
         self.flush()
-        self.rec.flush()
+        try:
+            self.rec.flush(timeout_sec=30.0)
+        except RuntimeError as exc:  # a live viewer that went away; the file sink still closes
+            warnings.warn(f"rerun: {exc}", RuntimeWarning, stacklevel=2)
         self.rec.disconnect()
         if self._tmp is not None and self.path is not None:
             os.replace(self._tmp, self.path)

@@ -326,3 +326,18 @@ def test_depth_cloud_lands_on_the_terrain(recording):
     errors = np.abs(errors)
     assert errors.size > 100
     assert np.median(errors) < 0.02  # m; stair risers (not in height_at) make the tail
+
+
+def test_quaternions_match_mujocos_own_conversion():
+    rng = np.random.default_rng(0)
+    quats = rng.normal(size=(200, 4))  # (w, x, y, z), MuJoCo's order
+    quats[:3] = [[0, 1, 1, 0], [0, 1, -1, 0], [1e-9, 0, 0, 1]]  # 180 deg turns, near-180
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    mats = np.empty((len(quats), 9))
+    for q, m in zip(quats, mats, strict=True):
+        mujoco.mju_quat2Mat(m, q)
+    got = quat_xyzw(mats)
+    expected = quats[:, [1, 2, 3, 0]]
+    sign = np.sign(np.sum(got * expected, axis=1, keepdims=True))  # q and -q: one rotation
+    np.testing.assert_allclose(got, sign * expected, atol=1e-9)
+    assert np.all(got[:, 3] >= 0)
