@@ -308,6 +308,17 @@ def build_forecast_fn(config: LoopConfig, engine) -> Callable[..., np.ndarray]:
     return learned
 
 
+def _rerun_extras(rows: dict[str, list]) -> dict[str, float]:
+    """This tick's loop signals for the rerun recording (degrees, N m, phase)."""
+    out = {}
+    for k, side in enumerate(cv.SIDES):
+        out[f"thigh/{side}/actual_deg"] = float(rows["thigh_deg"][-1][k])
+        out[f"thigh/{side}/desired_deg"] = float(rows["desired_deg"][-1][k])
+        out[f"gait/{side}/phase"] = float(rows["phase_est"][-1][k])
+        out[f"exo/{side}/command_nm"] = float(rows["command_nm"][-1][k])
+    return out
+
+
 def upcoming_label(engine, side: str) -> str:
     """Label of the next footstep ``side`` lands on after the engine's reference time."""
     from exosim.gait.truth import stride_labels
@@ -317,9 +328,19 @@ def upcoming_label(engine, side: str) -> str:
 
 
 def run_closed_loop(
-    scenario, config: LoopConfig, *, seed: int | None = None, faults=(), progress=None
+    scenario,
+    config: LoopConfig,
+    *,
+    seed: int | None = None,
+    faults=(),
+    progress=None,
+    recorder_factory=None,
 ) -> LoopRun:
-    """Walk ``scenario`` with the gait engine while ``config`` drives the exo; log everything."""
+    """Walk ``scenario`` with the gait engine while ``config`` drives the exo; log everything.
+
+    ``recorder_factory(world)`` -> a rerun recorder (``exosim.recordings``) fed every tick
+    with the thigh angle (actual, desired), the phase estimate and the exo command.
+    """
     from exosim.gait.engine import GaitEngine
     from exosim.gait.truth import TruthRecorder, derive
     from exosim.world import World
@@ -349,6 +370,7 @@ def run_closed_loop(
             config, limits, build_forecast_fn(config, engine), world.timing.control_dt_s, faults
         )
         truth = TruthRecorder(world, engine)
+        rec = recorder_factory(world) if recorder_factory is not None else None
         hip = [cv.human_joint_names().index(cv.sided("hip_flex", s)) for s in cv.SIDES]
         t_max = scenario.duration_s if scenario.duration_s is not None else math.inf
         t_end = min(engine.reference.t_end, t_max)
@@ -370,11 +392,15 @@ def run_closed_loop(
                 [assist.legs[s].phase.phase if assist.legs[s].phase else np.nan for s in cv.SIDES]
             )
             r["human_hip_nm"].append(world.data.actuator_force[world.handles.human_actuators[hip]])
+            if rec is not None:
+                rec.log_tick(obs, extras=_rerun_extras(r))
             if progress is not None:
                 progress(obs.t, t_end)
         wall = time.perf_counter() - wall0
         tr = truth.arrays()
     finally:
+        if rec is not None:
+            rec.close()
         world.close()
     ticks = {k: np.asarray(v) for k, v in rows.items()}
     legs = derive(tr, engine.reference)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from exosim import conventions as cv
 from exosim.io import write_json, write_npz
+from exosim.recordings import add_rerun_arguments
 
 DEFAULT_SCENARIO = "route"
 BUNDLED = Path(__file__).resolve().parents[2] / "models" / "checkpoints" / "sftik-small.pt"
@@ -37,6 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", default="impedance", choices=("impedance", "zero", "spline"))
     p.add_argument("--out", default="runs/run", help="output folder (default runs/run)")
     p.add_argument("--json", action="store_true", help="print scores.json to stdout only")
+    add_rerun_arguments(p)
     p.set_defaults(func=run)
     c = sub.add_parser("compare", help="several forecasters on the same seeds, one table")
     c.add_argument("scenario", help="YAML file or name")
@@ -64,13 +66,20 @@ def _scenario(args):
     return sc
 
 
-def run_scored(scenario, loop_config, seed, baseline=None, progress=None):
+def run_scored(scenario, loop_config, seed, baseline=None, progress=None, recorder_factory=None):
     """One closed-loop run and its scores against ``baseline`` (a zero-torque LoopRun)."""
     from exosim.loop import run_closed_loop
     from exosim.scoring import score
 
     faults = scenario.extras.get("faults", ())
-    run = run_closed_loop(scenario, loop_config, seed=seed, faults=faults, progress=progress)
+    run = run_closed_loop(
+        scenario,
+        loop_config,
+        seed=seed,
+        faults=faults,
+        progress=progress,
+        recorder_factory=recorder_factory,
+    )
     return run, score(run, baseline)
 
 
@@ -90,7 +99,12 @@ def run(args: argparse.Namespace) -> int:
         baseline, _ = run_scored(
             sc, replace(cfg, controller="zero"), seed, progress=_bar(args, "zero torque")
         )
-    result, scores = run_scored(sc, cfg, seed, baseline, progress=_bar(args, name))
+    from exosim.recordings import recorder_from_args
+
+    result, scores = run_scored(
+        sc, cfg, seed, baseline, progress=_bar(args, name),
+        recorder_factory=lambda world: recorder_from_args(world, args),
+    )  # fmt: skip
     out = {
         "scenario": sc.name,
         "subject": sc.subject.id,

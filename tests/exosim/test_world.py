@@ -200,3 +200,21 @@ def test_scenery_is_optional_and_seen_by_the_camera():
     # walls beside the 2 m wide route stand closer than the floor they hide at the image sides
     sides = np.r_[0:20, 204:224]
     assert depths[1][:, sides].mean() < depths[0][:, sides].mean() - 0.3
+
+
+def test_atomic_writes_leave_no_temporary_and_the_usual_mode(tmp_path):
+    import os
+
+    from exosim.io import atomic_path, write_json
+
+    write_json(tmp_path / "a.json", {"x": 1})
+    assert (tmp_path / "a.json").read_text().strip().startswith("{")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o666 & ~mask
+    with pytest.raises(RuntimeError):
+        with atomic_path(tmp_path / "b.txt") as tmp:
+            tmp.write_text("half")
+            raise RuntimeError("killed mid-write")
+    assert not (tmp_path / "b.txt").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json"]
