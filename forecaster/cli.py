@@ -21,7 +21,7 @@ def register(subparsers) -> None:
         help="sftik, vit-patchtst, resnet-lstm, mobilenet-mlp or terrain-mean",
     )
     p.add_argument("--config", default="small", help="named config (paper, small, ...)")
-    p.add_argument("--fold", type=int, default=1, help="cross-validation fold 1..5")
+    p.add_argument("--fold", type=int, default=0, help="cross-validation fold 0..4")
     p.add_argument("--epochs", type=int, default=200)
     p.add_argument("--device", default="cpu", help="cpu or cuda[:N]")
     p.add_argument("--seed", type=int, default=0)
@@ -42,7 +42,7 @@ def register(subparsers) -> None:
         help="a reference instead of a checkpoint (terrain-mean: fitted on the "
         "fold's training subjects)",
     )
-    p.add_argument("--fold", type=int, default=None, help="default: the checkpoint's, else 1")
+    p.add_argument("--fold", type=int, default=None, help="default: the checkpoint's, else 0")
     p.add_argument("--split", choices=["test", "val", "train", "all"], default="test")
     p.add_argument("--device", default="cpu")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -161,7 +161,7 @@ def cmd_evaluate(args) -> int:
     from forecaster.zoo import config_from_dict
 
     ckpt = load_checkpoint(args.checkpoint) if args.checkpoint else None
-    fold = args.fold or (ckpt.train.get("fold", 1) if ckpt else 1)
+    fold = args.fold if args.fold is not None else (ckpt.train.get("fold", 0) if ckpt else 0)
     cfg = (
         config_from_dict(ckpt.model, ckpt.config) if ckpt and ckpt.model != "terrain-mean" else None
     )

@@ -1,13 +1,14 @@
 """Cross-validation splits by subject.
 
-With exactly the subjects S01..S10 the paper's five folds are used (test / validation):
-(S08, S09 / S02), (S04, S06 / S03), (S02, S07 / S09), (S03, S05 / S04), (S01, S10 / S05).
+Folds are numbered 0..4. With exactly the subjects S01..S10 the paper's five folds are used,
+in the paper's order (test / validation): fold 0 (S08, S09 / S02), 1 (S04, S06 / S03),
+2 (S02, S07 / S09), 3 (S03, S05 / S04), 4 (S01, S10 / S05).
 
 Otherwise (any other set of n >= 3 subjects) a leave-subjects-out rule: sort the subjects;
-t = max(1, round(n / 5)) test subjects per fold; fold k (1..5) tests the t subjects starting
-at position (k - 1) * t (wrapping around), validates on the next subject after them, and
-trains on the rest. With n = 3: fold 1 tests s1 and validates on s2, fold 2 tests s2 / s3,
-fold 3 tests s3 / s1, and folds 4, 5 repeat folds 1, 2.
+t = max(1, round(n / 5)) test subjects per fold; fold k (0..4) tests the t subjects starting
+at position k * t (wrapping around), validates on the next subject after them, and trains
+on the rest. With n = 3: fold 0 tests s1 and validates on s2, fold 1 tests s2 / s3, fold 2
+tests s3 / s1, and folds 3, 4 repeat folds 0, 1.
 """
 
 from __future__ import annotations
@@ -19,11 +20,11 @@ from forecaster.errors import ConfigError
 
 PAPER_SUBJECTS = tuple(f"S{i:02d}" for i in range(1, 11))
 PAPER_FOLDS: dict[int, tuple[tuple[str, ...], str]] = {
-    1: (("S08", "S09"), "S02"),
-    2: (("S04", "S06"), "S03"),
-    3: (("S02", "S07"), "S09"),
-    4: (("S03", "S05"), "S04"),
-    5: (("S01", "S10"), "S05"),
+    0: (("S08", "S09"), "S02"),
+    1: (("S04", "S06"), "S03"),
+    2: (("S02", "S07"), "S09"),
+    3: (("S03", "S05"), "S04"),
+    4: (("S01", "S10"), "S05"),
 }
 N_FOLDS = 5
 
@@ -37,10 +38,10 @@ class Split:
 
 
 def fold_split(subjects: Iterable[str], fold: int) -> Split:
-    """The subjects of each part for ``fold`` (1..5); see the module docstring."""
+    """The subjects of each part for ``fold`` (0..4); see the module docstring."""
     subs = sorted(set(subjects))
-    if fold not in range(1, N_FOLDS + 1):
-        raise ConfigError(f"fold must be 1..{N_FOLDS}, got {fold}")
+    if fold not in range(N_FOLDS):
+        raise ConfigError(f"fold must be 0..{N_FOLDS - 1}, got {fold}")
     if tuple(subs) == PAPER_SUBJECTS:
         test, val = PAPER_FOLDS[fold]
         train = tuple(s for s in subs if s not in test and s != val)
@@ -49,7 +50,7 @@ def fold_split(subjects: Iterable[str], fold: int) -> Split:
     if n < 3:
         raise ConfigError(f"need at least 3 subjects for train/val/test folds, got {subs}")
     t = max(1, round(n / 5))
-    start = ((fold - 1) * t) % n
+    start = (fold * t) % n
     test = tuple(subs[(start + i) % n] for i in range(t))
     val = (subs[(start + t) % n],)
     train = tuple(s for s in subs if s not in test and s not in val)

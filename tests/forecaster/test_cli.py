@@ -16,7 +16,7 @@ def test_train_evaluate_export(fixture_root, tmp_path, capsys):
     root, _ = fixture_root
     out = tmp_path / "run"
     args = ["train", "--data", str(root), "--model", "sftik", "--config", "tiny", "--epochs", "2",
-            "--out", str(out), "--fold", "2"]  # fmt: skip
+            "--out", str(out), "--fold", "1"]  # fmt: skip
     assert main(args) == 0
     assert (out / "best.pt").is_file() and (out / "last.pt").is_file()
     assert main(args) == 0  # a finished run resumes to its end at once
@@ -24,7 +24,7 @@ def test_train_evaluate_export(fixture_root, tmp_path, capsys):
     assert main(["evaluate-forecaster", "--data", str(root), "--checkpoint", str(out / "best.pt"),
                  "--json", "--plots", str(tmp_path / "plots")]) == 0  # fmt: skip
     rep = json.loads(capsys.readouterr().out)
-    assert rep["fold"] == 2 and rep["overall"]["n"] == 24  # fold 2 tests S02 (of S01..S03)
+    assert rep["fold"] == 1 and rep["overall"]["n"] == 24  # fold 1 tests S02 (of S01..S03)
     assert set(rep) >= {"overall", "terrain", "transitions"}
     assert set(rep["overall"]) >= {"rmse_deg", "rmse_sd_deg", "pcc", "pcc_sd", "n"}
     assert (tmp_path / "plots" / "forecast_vs_actual.png").is_file()
