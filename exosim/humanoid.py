@@ -47,12 +47,14 @@ terrain (contype 1) and nothing of the person. Their priority 1 makes their solr
 (0.008 s, 1), solimp and friction (1.0) win over the terrain's in every foot contact.
 Actuators: one ``<motor>`` ``m_<joint>`` (gear 1, N m, + along the joint's sign) per human
 hinge, in ``conventions.human_joint_names()`` order, limited to
-``JOINT_TORQUE_NM_PER_KG[joint] * M``.
+``JOINT_TORQUE_NM_PER_KG[joint] * M``; or, with a :class:`ServoActuation`, one servo
+(``general``, affine bias) per hinge with the same names and force limits.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 from exosim import conventions as cv
@@ -185,8 +187,12 @@ def _setup_joint(model, joint: str, side: str | None) -> None:
     j.pos = [0.0, 0.0, 0.0]
 
 
-def build_humanoid(subject: Subject) -> mjcf.RootElement:
-    """The subject's person, scaled by de Leva (see the module docstring); standing at qpos0."""
+def build_humanoid(subject: Subject, actuation: ServoActuation | None = None) -> mjcf.RootElement:
+    """The subject's person, scaled by de Leva (see the module docstring); standing at qpos0.
+
+    ``actuation``: None gives torque motors (ctrl = N m); a :class:`ServoActuation` gives
+    joint servos with those gains (ctrl = the servo's set point, see there).
+    """
     model = mjcf.from_path(str(TEMPLATE))
     model.model = MODEL_NAME
     g = segment_lengths(subject)
@@ -249,20 +255,69 @@ def build_humanoid(subject: Subject) -> mjcf.RootElement:
         _build_arm(model, subject.sex, g, mass, side)
         _build_leg(model, subject.sex, g, mass, side)
 
-    for joint in cv.human_joint_names():
+    names = cv.human_joint_names()
+    if actuation is not None and len(actuation.kp_nm_per_rad) != len(names):
+        raise ValueError(
+            f"servo gains for {len(actuation.kp_nm_per_rad)} joints, the person has {len(names)}"
+        )
+    for k, joint in enumerate(names):
         base = joint[:-2] if joint[-2:] in ("_l", "_r") else joint
         tau = cv.JOINT_TORQUE_NM_PER_KG[base] * subject.mass_kg
+        if actuation is None:
+            model.actuator.add(
+                "motor",
+                name=cv.muscle(joint),
+                joint=joint,
+                gear=[1.0],
+                ctrllimited=True,
+                ctrlrange=[-tau, tau],
+                forcelimited=True,
+                forcerange=[-tau, tau],
+            )
+            continue
+        kp, kd = float(actuation.kp_nm_per_rad[k]), float(actuation.kd_nm_s_per_rad[k])
         model.actuator.add(
-            "motor",
+            "general",
             name=cv.muscle(joint),
             joint=joint,
             gear=[1.0],
-            ctrllimited=True,
-            ctrlrange=[-tau, tau],
+            gaintype="fixed",
+            gainprm=[kp],
+            biastype="affine",
+            biasprm=[0.0, -kp, -kd],
+            ctrllimited=False,
             forcelimited=True,
             forcerange=[-tau, tau],
         )
     return model
+
+
+@dataclass(frozen=True)
+class ServoActuation:
+    """The person's joints as servos with torque feed-forward instead of torque motors.
+
+    Each actuator ``m_<joint>`` produces ``kp (ctrl - q) - kd qd`` N m (+ along the joint's
+    sign), clamped at the muscle's force range: a driver that wants ``tau_ff + kp (q_ref - q)
+    + kd (qd_ref - qd)`` writes ``ctrl = q_ref + (tau_ff + kd qd_ref) / kp``. MuJoCo's
+    ``implicitfast`` integrates the damping implicitly, so stiff gains are stable at 2 ms.
+    The actuator force is still the person's own torque (what truth records).
+    ``kp_nm_per_rad`` / ``kd_nm_s_per_rad``: one per joint, ``conventions.human_joint_names()``
+    order, N m/rad and N m s/rad.
+    """
+
+    kp_nm_per_rad: tuple[float, ...]
+    kd_nm_s_per_rad: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.kp_nm_per_rad) != len(self.kd_nm_s_per_rad):
+            raise ValueError(
+                f"{len(self.kp_nm_per_rad)} stiffnesses but {len(self.kd_nm_s_per_rad)} dampings"
+            )
+        for v in (*self.kp_nm_per_rad, *self.kd_nm_s_per_rad):
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"servo gains must be finite and >= 0, got {v!r}")
+        if any(v <= 0 for v in self.kp_nm_per_rad):
+            raise ValueError(f"servo stiffness must be > 0, got {self.kp_nm_per_rad!r}")
 
 
 # IMU frame: x = body +z (up), y = body +y (left), z = body -x (posterior); rotation about y
@@ -377,15 +432,18 @@ def _build_leg(model, sex: str, g: SegmentLengths, mass, side: str) -> None:
 
 
 # --- composition ------------------------------------------------------------------------------
-def build_subject_model(subject: Subject, exo: ExoConfig | None = None) -> mjcf.RootElement:
+def build_subject_model(
+    subject: Subject, exo: ExoConfig | None = None, actuation: ServoActuation | None = None
+) -> mjcf.RootElement:
     """The person, wearing the exoskeleton unless ``exo`` is None. Root: free joint ``root``.
+    ``actuation``: the person's actuators (:func:`build_humanoid`).
 
     Standalone, every name is exactly the ``conventions`` name. Attached to an arena with
     ``attach_to_arena``, every name gains the prefix ``"subject/"`` (see ``qualified``).
     """
     from exosim.exo import attach_exo  # exo builds on this module's inertia helpers
 
-    model = build_humanoid(subject)
+    model = build_humanoid(subject, actuation)
     if exo is not None:
         attach_exo(model, exo)
     return model

@@ -9,7 +9,9 @@ start, runs the IMUs' standing calibration and returns the first :class:`Observa
 
 A :class:`HumanDriver` (the gait engine, or :class:`exosim.scripted.ScriptedDriver`) moves
 the person: it is called before every physics step and writes the human actuators (and, if
-it must, a residual wrench on the pelvis that it reports itself).
+it must, a residual wrench on the pelvis that it reports itself). A driver that needs joint
+servos instead of torque motors declares them before the model compiles
+(``actuation(subject)``, :func:`driver_actuation`).
 
 Clock: ``timing.physics_dt_s`` is MuJoCo's step; ``timing.control_dt_s`` the control period
 (a whole multiple of the physics step: checked). The exo command is held (zero-order hold)
@@ -28,6 +30,7 @@ from exosim.config import ExoConfig, SensorConfig
 from exosim.errors import ConfigError
 from exosim.exo import CommandHold, cuff_force_by_id
 from exosim.humanoid import (
+    ServoActuation,
     attach_to_arena,
     build_subject_model,
     qualified,
@@ -188,10 +191,25 @@ class HumanDriver(Protocol):
         """Write human actuator controls (and any residual wrench) for the next physics step."""
 
 
-def build_model(scenario: Scenario, timing: Timing) -> mujoco.MjModel:
-    """Compile the scenario's arena + subject (+ exo) + IMU sensors into one MjModel."""
+def driver_actuation(driver, subject) -> ServoActuation | None:
+    """The actuators ``driver`` needs for ``subject``, declared before the model compiles.
+
+    A driver may define ``actuation(subject) -> ServoActuation | None``; without it (e.g.
+    :class:`exosim.scripted.ScriptedDriver`) the person has torque motors.
+    """
+    declare = getattr(driver, "actuation", None)
+    return declare(subject) if callable(declare) else None
+
+
+def build_model(
+    scenario: Scenario, timing: Timing, actuation: ServoActuation | None = None
+) -> mujoco.MjModel:
+    """Compile the scenario's arena + subject (+ exo) + IMU sensors into one MjModel.
+
+    ``actuation``: the person's actuators (:func:`exosim.humanoid.build_humanoid`).
+    """
     arena = scenario.route.build_mjcf(scenery=scenario.scenery)
-    subject = build_subject_model(scenario.subject, scenario.exo)
+    subject = build_subject_model(scenario.subject, scenario.exo, actuation)
     for site in cv.IMU_SITES.values():
         add_imu_sensors(subject, site)
     cam = subject.find("camera", cv.CHEST_CAMERA)
@@ -220,7 +238,8 @@ class World:
     driver: HumanDriver | None = None
 
     def __post_init__(self) -> None:
-        self.model = build_model(self.scenario, self.timing)
+        actuation = driver_actuation(self.driver, self.scenario.subject)
+        self.model = build_model(self.scenario, self.timing, actuation)
         self.data = mujoco.MjData(self.model)
         self.exo_config: ExoConfig | None = self.scenario.exo
         self.handles = Handles.resolve(self.model, self.exo_config is not None)
