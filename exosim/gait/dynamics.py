@@ -227,10 +227,13 @@ class FeedForward:
     ``tau``: (N, J) human joint torques, N m, conventions order and signs. ``grf``: (N, 2, 3)
     planned ground reaction force on each foot [left, right], N, world. ``residual``: (N, 6)
     root generalized force no admissible contact could supply (force N world, torque N m
-    pelvis frame). ``qfrc_root``: (N, 6) what the root needed in all. ``n_contacts``: (N, 2)
-    spheres per foot that were allowed to push. ``gain``: (N, J, 6) joint-torque change per
-    unit extra root generalized force supplied through the stance contacts (balance
-    feedback; zero in flight).
+    pelvis frame). ``qfrc_root``: (N, 6) what the root needed in all. ``qfrc_joints``: (N, J)
+    what the human joints needed before any contact force (the exo cuffs' share removed):
+    the online distribution adds ``-J_joints^T f`` of the forces it finds. ``n_contacts``:
+    (N, 2) spheres per foot that were allowed to push. ``share``: (N, 2) planned load share of
+    each foot (0 in swing, ramps in after contact and out before toe off). ``gain``: (N, J, 6)
+    joint-torque change per unit extra root generalized force supplied through the planned
+    stance contacts (min-norm, no unilateral limits; zero in flight).
     """
 
     t: np.ndarray
@@ -238,7 +241,9 @@ class FeedForward:
     grf: np.ndarray
     residual: np.ndarray
     qfrc_root: np.ndarray
+    qfrc_joints: np.ndarray
     n_contacts: np.ndarray
+    share: np.ndarray
     gain: np.ndarray
 
 
@@ -267,6 +272,8 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
     resid = np.zeros((n, 6))
     qroot = np.zeros((n, 6))
     ncon = np.zeros((n, 2), dtype=int)
+    qjoint = np.zeros((n, nj))
+    shares = np.zeros((n, 2))
     gain = np.zeros((n, nj, 6))
     r = adr.sphere_radius
     plan = ref.plan
@@ -288,6 +295,7 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
             lam = np.linalg.lstsq(Jeq[:, adr.exo_dof].T, qf[adr.exo_dof], rcond=None)[0]
             qf = qf - Jeq.T @ lam
         # stance contacts: spheres of planned-stance feet that touch the surface
+        qjoint[i] = qf[adr.joint_dof]
         pts, bods, share, side_of = [], [], [], []
         for k, s in enumerate(cv.SIDES):
             if not S.contact[i, k]:
@@ -297,6 +305,7 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
                     default=None)  # fmt: skip
             w = 1.0 if f is None else load_share(t, -1.0 if f.standing else f.t_contact,
                                                  f.t_toe_off)  # fmt: skip
+            shares[i, k] = w
             for g in adr.sphere_geoms[k]:
                 c = d.geom_xpos[g]
                 ground = float(route.height_at(c[0]))
@@ -327,13 +336,12 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
             wts = np.repeat(np.array(share), 3)
             # f = W_s Jr (Jr^T W_s Jr)^-1 W ; tau change = -Jj^T f
             Ms = Jr.T @ (wts[:, None] * Jr) + 1e-6 * np.eye(6)
-            P = (wts[:, None] * Jr) @ np.linalg.inv(Ms)
-            gain[i] = -Jj.T @ P
+            gain[i] = -Jj.T @ ((wts[:, None] * Jr) @ np.linalg.inv(Ms))
         else:
             res = b
             qj = qf[adr.joint_dof]
         tau[i], resid[i] = qj, res
-    return FeedForward(ts.copy(), tau, grf, resid, qroot, ncon, gain)
+    return FeedForward(ts.copy(), tau, grf, resid, qroot, qjoint, ncon, shares, gain)
 
 
 def _scratch_model(model: mujoco.MjModel) -> mujoco.MjModel:

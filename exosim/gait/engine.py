@@ -27,13 +27,16 @@ at the end of the reference (or a fall). :func:`run_walk` runs the whole loop.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
 from exosim import conventions as cv
+from exosim.errors import ConfigError
+from exosim.gait import balance as bal
 from exosim.gait import dynamics as dyn
 from exosim.gait.reference import reference_for_route
-from exosim.humanoid import qualified, standing_pelvis_height
+from exosim.humanoid import ServoActuation, qualified, standing_pelvis_height
 
 import mujoco
 import numpy as np
@@ -41,6 +44,11 @@ import numpy as np
 # Servo stiffness per kg of body mass, N m/rad/kg, per joint family; damping kd = kp * ratio.
 KP_PER_KG = dict(lumbar=12.0, hip=10.0, knee=10.0, ankle=10.0, shoulder=0.6, elbow=0.4)
 KD_RATIO_S = 0.04
+LEG_JOINTS = ("hip_flex", "hip_add", "hip_rot", "knee", "ankle_flex", "ankle_inv")
+STAIRS = ("SA", "SD")
+QD_MAX_RAD_S = 30.0  # reference joint rates beyond this are a defect of the reference: clipped
+PLAN_F_MAX_BW = 3.0  # planned root force / body weight beyond this is a reference defect: clipped
+PLAN_T_MAX_BWH = 0.3  # ... and planned root torque / (weight x height)
 
 
 @dataclass(frozen=True)
@@ -52,10 +60,20 @@ class EngineConfig:
     balance_omega: float = 3.0  # rad/s: pelvis position feedback bandwidth
     balance_zeta: float = 1.0
     balance_rot_omega: float = 5.0  # rad/s: pelvis orientation feedback bandwidth
-    leg_share: float = 0.5  # fraction of the balance wrench the stance legs are asked for
-    residual_pd_share: float = 1.0  # fraction of the balance wrench the residual carries
+    balance: str = "plan"  # "plan": precomputed stance map; "online": live contact NNLS
+    leg_share: float = 0.5  # "plan": fraction of the balance wrench the stance legs supply
+    residual_pd_share: float = 1.0  # "plan": fraction of the balance wrench on the residual
     residual_max_bw: float = 0.30  # clip |F| of the residual, fraction of body weight
     residual_torque_max_bwh: float = 0.08  # clip |T|, fraction of body weight x height
+    contact_gap_m: float = 0.004  # a planned-stance sphere this close to the surface may push
+    force_reg: float = 1e-3  # weight of the contact-force norm against the residual
+    placement_gain: float = 1.0  # landing shift per m of capture-point error
+    placement_fore_aft: float = 0.0  # share of the fore-aft CoM velocity error stepped for
+    # (0: measured better on level: a lagging body then steps short and falls forward)
+    placement_max_m: tuple[float, float] = (0.10, 0.12)  # |shift| limit (fore-aft, outward)
+    placement_inward_m: float = 0.04  # limit of a shift toward the other foot
+    placement_stairs_m: float = 0.03  # fore-aft limit on stairs: the foot stays on its tread
+    placement_freeze: float = 0.8  # fraction of the swing after which the target is held
     swing_lift_deg: float = 4.0  # extra hip/knee/ankle flexion (1:2:1) at mid-swing: clearance
     warp_time_s: float = 1.0  # the reference clock catches up a pelvis lag over about this
     warp_limit: float = 0.25  # the reference clock runs at 1 +- this
@@ -65,6 +83,13 @@ class EngineConfig:
 
 def _family(joint: str) -> str:
     return joint.split("_")[0]
+
+
+def servo_gains(mass_kg: float, config: EngineConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(kp N m/rad, kd N m s/rad) per human joint (conventions order) for a person of mass_kg."""
+    names = cv.human_joint_names()
+    kp = np.array([KP_PER_KG[_family(j)] for j in names]) * config.kp_scale * mass_kg
+    return kp, kp * config.kd_ratio_s
 
 
 class GaitEngine:
@@ -82,6 +107,12 @@ class GaitEngine:
         self.fell = False
         self.done = False
         self.residual = np.zeros(6)  # last applied [F (N, world), T (N m, world)] on the pelvis
+        self.placement = np.zeros((2, 3))  # landing shift per leg [left, right], m, world
+
+    def actuation(self, subject) -> ServoActuation:
+        """The joint servos this engine drives (declared to the world before it compiles)."""
+        kp, kd = servo_gains(subject.mass_kg, self.config)
+        return ServoActuation(tuple(map(float, kp)), tuple(map(float, kd)))
 
     # --- setup ------------------------------------------------------------------------------
     def reset(self, world, rng: np.random.Generator) -> None:
@@ -91,6 +122,7 @@ class GaitEngine:
             self.reference = reference_for_route(sc.route, sc.subject, seed)
         ref = self.reference
         m, d, h = world.model, world.data, world.handles
+        self._check_servos(m, h.human_actuators, sc.subject)
         self.adr = dyn.Addresses.resolve(m, h)
         self.dt_c = world.timing.control_dt_s
         self.substeps = world.timing.substeps
@@ -102,16 +134,17 @@ class GaitEngine:
         ff = dyn.feedforward(m, self.adr, ref, sc.route, self.t_grid, body_height_m=self.height)
         self.ff = ff
         qpos, qvel, _, S = dyn.reference_states(self.adr, m, ref, self.t_grid)
-        names = cv.human_joint_names()
         cfg = self.config
-        kp = np.array([KP_PER_KG[_family(j)] for j in names]) * cfg.kp_scale * self.mass
-        kd = kp * cfg.kd_ratio_s
-        self.kp, self.kd = kp, kd
+        self.kp, self.kd = servo_gains(sc.subject.mass_kg, cfg)
         self._acts = h.human_actuators
-        configure_servos(m, self._acts, kp, kd)
+        self._tlim = m.actuator_forcerange[self._acts, 1].copy()
         q_ref = qpos[:, self.adr.joint_qpos] + swing_lift(ref, self.t_grid, cfg.swing_lift_deg)
-        qd_ref = qvel[:, self.adr.joint_dof]
-        self._ctrl_ff = q_ref + (ff.tau + kd * qd_ref) / kp  # (N, J)
+        # guard against reference rate spikes (no muscle follows 30 rad/s): bounded damping ref
+        qd_ref = np.clip(qvel[:, self.adr.joint_dof], -QD_MAX_RAD_S, QD_MAX_RAD_S)
+        self._ctrl_pos = q_ref + self.kd * qd_ref / self.kp  # (N, J) servo set point, no torque
+        self._q_ref = q_ref
+        self._com, self._com_vel = reference_com(m, qpos, h.pelvis, self.dt_c)
+        self._contact = S.contact.astype(bool)
         self._pel_pos = S.pelvis_pos
         self._pel_quat = S.pelvis_quat
         self._pel_vel = qvel[:, h.root_dof : h.root_dof + 3]
@@ -120,6 +153,15 @@ class GaitEngine:
         self._stand_h = standing_pelvis_height(sc.subject)
         self._torso = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, qualified(cv.TORSO))
         self._frac = np.arange(self.substeps) / self.substeps
+        self._row_w = np.array([1.0, 1.0, 1.0, *(3 * [2.0 / self.height])])
+        self._jac = np.zeros((8, 3, m.nv))
+        names = cv.human_joint_names()
+        self._leg_j = [
+            np.array([names.index(cv.sided(j, s)) for j in LEG_JOINTS]) for s in cv.SIDES
+        ]
+        self._leg_dof = [self.adr.joint_dof[jj] for jj in self._leg_j]
+        self._swings = [_swing_table(ref.plan, s) for s in cv.SIDES]
+        self._omega0 = bal.lipm_omega(self._stand_h)
         # balance gains (per unit mass / inertia)
         w, z = cfg.balance_omega, cfg.balance_zeta
         self._k_lin, self._d_lin = self.mass * w * w, self.mass * 2 * z * w
@@ -134,12 +176,27 @@ class GaitEngine:
         self.fell = False
         self.done = False
         self.residual = np.zeros(6)
+        self.placement = np.zeros((2, 3))
+        self._held = np.zeros((2, 3))  # the shift each leg landed with (held through stance)
+        self._from = np.zeros((2, 3))  # the shift a swing started from
+        self._target = np.zeros((2, 3))  # the shift a swing is heading for
+        self._swing_of = [-1, -1]  # index of the swing each leg is in
         self._k = -1
         self.tau = 0.0  # reference time, s (warped: follows the person's progress)
         self._sub = 0
-        self._ctrl_steps = np.tile(self._ctrl_ff[0], (self.substeps, 1))
-        d.ctrl[self._acts] = self._ctrl_ff[0]
+        c0 = self._ctrl_pos[0] + ff.tau[0] / self.kp
+        self._ctrl_steps = np.tile(c0, (self.substeps, 1))
+        d.ctrl[self._acts] = c0
         d.xfrc_applied[h.pelvis] = 0.0
+
+    def _check_servos(self, model, acts, subject) -> None:
+        kp, kd = servo_gains(subject.mass_kg, self.config)
+        ok = np.all(model.actuator_biastype[acts] == int(mujoco.mjtBias.mjBIAS_AFFINE))
+        if not ok or not np.allclose(model.actuator_gainprm[acts, 0], kp):
+            raise ConfigError(
+                "GaitEngine drives joint servos: build the World with driver=GaitEngine(...) "
+                "(it declares them through actuation()), not with torque motors"
+            )
 
     # --- per physics step -------------------------------------------------------------------
     def apply(self, world, t: float) -> None:
@@ -161,7 +218,7 @@ class GaitEngine:
 
     def _tick(self, world, k: int) -> None:
         """Control tick ``k`` (time k dt_c): reference clock, balance, residual, servo targets."""
-        d, h = world.data, world.handles
+        m, d, h = world.model, world.data, world.handles
         cfg = self.config
         tau = self.tau
         i = min(int(round(tau / self.dt_c)), len(self.t_grid) - 1)
@@ -171,7 +228,7 @@ class GaitEngine:
         quat = d.qpos[rq + 3 : rq + 7]
         R = d.xmat[h.pelvis].reshape(3, 3)
         omega_w = R @ d.qvel[rd + 3 : rd + 6]
-        # pelvis pose error (world frame)
+        # pelvis pose error (world frame): the balance wrench that would remove it
         p_ref = self._at(self._pel_pos, tau)
         v_ref = self._at(self._pel_vel, tau)
         e_p = p_ref - p
@@ -182,27 +239,41 @@ class GaitEngine:
         e_w = self._pel_angvel[i] - omega_w
         F = self._k_lin * e_p + self._d_lin * e_v
         T = self._k_rot * e_r + self._d_rot * e_w
-        # the stance legs supply the balance wrench through their contacts
-        W_body = np.concatenate([F, R.T @ T])  # root generalized force (force world, torque body)
-        dtau = cfg.leg_share * (self.ff.gain[i] @ W_body)
-        # residual: the plan's leftover + a share of the balance wrench, clipped
-        plan = self.ff.residual[i]
-        Fr = plan[:3] + cfg.residual_pd_share * F
-        Tr = R @ plan[3:] + cfg.residual_pd_share * T
-        Fr = _clip_norm(Fr, self._fmax)
-        Tr = _clip_norm(Tr, self._tmax)
+        if cfg.balance == "online":
+            Fr, Tr, tau_ff = self._online_balance(m, d, tau, i, F, T, R)
+        else:  # the planned stance map and the plan's residual (precomputed)
+            W_body = np.concatenate([F, R.T @ T])
+            tau_ff = self._at(self.ff.tau, tau) + cfg.leg_share * (self.ff.gain[i] @ W_body)
+            plan = self.ff.residual[i]
+            Fr = plan[:3] + cfg.residual_pd_share * F
+            Tr = R @ plan[3:] + cfg.residual_pd_share * T
+        Fr = bal.clip_norm(Fr, self._fmax)
+        Tr = bal.clip_norm(Tr, self._tmax)
         # xfrc acts at the pelvis CoM: move the torque's reference point from the origin
         com_off = d.xipos[h.pelvis] - d.xpos[h.pelvis]
         d.xfrc_applied[h.pelvis, :3] = Fr
         d.xfrc_applied[h.pelvis, 3:] = Tr - np.cross(com_off, Fr)
         self.residual = np.concatenate([Fr, Tr])
+        # foot placement: swing feet land beyond the plan by the CoM's capture-point error
+        c_err = d.subtree_com[h.pelvis] - self._at(self._com, tau)
+        cv_err = self._com_vel_now(m, d, h.pelvis) - self._at(self._com_vel, tau)
+        cp = bal.capture_point_error(c_err, cv_err, self._omega0)
+        cp[0] = cfg.placement_fore_aft * cv_err[0] / self._omega0  # x lag: the clock's job
+        dq = np.zeros(len(self.kp))
+        for k_side in range(2):
+            shift = self._placement(k_side, tau, cp)
+            if np.any(shift != 0.0):
+                off = bal.leg_offset(m, d, self.adr.foot_body[k_side], self._leg_dof[k_side],
+                                     shift)  # fmt: skip
+                dq[self._leg_j[k_side]] = off
         # reference clock: runs slower while the pelvis lags the reference, faster if ahead
         speed = max(float(v_ref[0]), 0.5)
         rate = 1.0 - float(e_p[0]) / speed / cfg.warp_time_s if abs(v_ref[0]) > 0.2 else 1.0
         rate = min(max(rate, 1.0 - cfg.warp_limit), 1.0 + cfg.warp_limit)
         self.tau = tau + rate * self.dt_c
-        c0 = self._at(self._ctrl_ff, tau) + dtau / self.kp
-        c1 = self._at(self._ctrl_ff, self.tau) + dtau / self.kp
+        extra = tau_ff / self.kp + dq
+        c0 = self._at(self._ctrl_pos, tau) + extra
+        c1 = self._at(self._ctrl_pos, self.tau) + extra
         self._ctrl_steps = c0 + self._frac[:, None] * (c1 - c0)
         # fall and end
         ground = float(self._route.height_at(float(p[0])))
@@ -214,6 +285,95 @@ class GaitEngine:
             self.done = True
         if self.tau >= self.reference.t_end:
             self.done = True
+
+    def _online_balance(self, m, d, tau, i, F, T, R):
+        """Contacts now supply the plan's root wrench plus the balance wrench where they can
+        (:func:`~exosim.gait.balance.distribute_root_wrench`); returns (residual force N
+        world, residual torque N m world, joint feed-forward N m)."""
+        cfg = self.config
+        plan = self._at(self.ff.qfrc_root, tau)
+        plan = np.concatenate(
+            [
+                bal.clip_norm(plan[:3], PLAN_F_MAX_BW * self.weight),
+                bal.clip_norm(plan[3:], PLAN_T_MAX_BWH * self.weight * self.height),
+            ]
+        )
+        wanted = plan + np.concatenate([F, R.T @ T])
+        share = self._at(self.ff.share, tau)
+        con = bal.touching_spheres(m, d, self.adr, self._route, self._contact[i], cfg.contact_gap_m)
+        dist = bal.distribute_root_wrench(
+            m, d, self.adr, con, wanted, np.maximum(share, 0.02), self._row_w, dyn.MU,
+            self.weight / 8, cfg.force_reg, self._jac,
+        )  # fmt: skip
+        tau_ff = np.clip(self._at(self.ff.qfrc_joints, tau) + dist.joint_torque, -self._tlim,
+                         self._tlim)  # fmt: skip
+        return dist.residual[:3], R @ dist.residual[3:], tau_ff
+
+    @staticmethod
+    def _com_vel_now(model, data, root_body: int) -> np.ndarray:
+        """Whole-body CoM velocity, m/s world (of the last step's state)."""
+        mujoco.mj_subtreeVel(model, data)
+        return data.subtree_linvel[root_body].copy()
+
+    def _placement(self, k: int, tau: float, cp: np.ndarray) -> np.ndarray:
+        """Landing shift of leg ``k`` now, m world: during a planned swing it blends from the
+        shift the leg stood on to ``placement_gain`` x the capture-point error ``cp`` (held
+        after ``placement_freeze`` of the swing); in stance the landed shift is held."""
+        cfg = self.config
+        starts, ends, labels = self._swings[k]
+        j = bisect.bisect_right(starts, tau) - 1
+        if j < 0 or tau >= ends[j]:
+            self.placement[k] = self._held[k]
+            return self._held[k]
+        if self._swing_of[k] != j:  # a new swing starts from the shift it stood on
+            self._swing_of[k] = j
+            self._from[k] = self._held[k]
+        u = (tau - starts[j]) / (ends[j] - starts[j])
+        if u <= cfg.placement_freeze:
+            side = 1.0 if k == 0 else -1.0  # + y is outward for the left leg
+            lim_x = cfg.placement_stairs_m if labels[j] in STAIRS else cfg.placement_max_m[0]
+            tx = float(np.clip(cfg.placement_gain * cp[0], -lim_x, lim_x))
+            out = float(np.clip(side * cfg.placement_gain * cp[1], -cfg.placement_inward_m,
+                                cfg.placement_max_m[1]))  # fmt: skip
+            self._target[k] = (tx, side * out, 0.0)
+        s = _smooth(u / cfg.placement_freeze)
+        shift = (1 - s) * self._from[k] + s * self._target[k]
+        self.placement[k] = shift
+        self._held[k] = shift  # what the leg lands with when the swing ends
+        return shift
+
+
+def reference_com(model, qpos: np.ndarray, root_body: int, dt: float):
+    """(N, 3) whole-body CoM (m, world) of the reference states ``qpos`` and its velocity
+    (m/s, central differences over ``dt``, Gaussian-smoothed like the reference rates)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    d = mujoco.MjData(model)
+    com = np.zeros((len(qpos), 3))
+    for i, q in enumerate(qpos):
+        d.qpos[:] = q
+        mujoco.mj_kinematics(model, d)
+        mujoco.mj_comPos(model, d)
+        com[i] = d.subtree_com[root_body]
+    vel = np.gradient(com, dt, axis=0)
+    return com, gaussian_filter1d(vel, dyn.SMOOTH_S / dt, axis=0, mode="nearest")
+
+
+def _smooth(u: float) -> float:
+    u = min(max(u, 0.0), 1.0)
+    return u * u * (3 - 2 * u)
+
+
+def _swing_table(plan, side: str):
+    """(toe-off times, next contact times, landing labels) of every planned swing of ``side``."""
+    steps = plan.of_side(side)
+    starts, ends, labels = [], [], []
+    for f0, f1 in zip(steps[:-1], steps[1:], strict=True):
+        if math.isfinite(f0.t_toe_off):
+            starts.append(f0.t_toe_off)
+            ends.append(f1.t_contact)
+            labels.append(f1.label)
+    return starts, ends, labels
 
 
 def swing_lift(ref, ts: np.ndarray, lift_deg: float) -> np.ndarray:
@@ -236,28 +396,6 @@ def swing_lift(ref, ts: np.ndarray, lift_deg: float) -> np.ndarray:
         for joint, ratio in (("hip_flex", 1.0), ("knee", 2.0), ("ankle_flex", 1.0)):
             out[:, names.index(cv.sided(joint, s))] = ratio * a * bump
     return out
-
-
-def _clip_norm(x: np.ndarray, limit: float) -> np.ndarray:
-    nrm = float(np.linalg.norm(x))
-    return x if nrm <= limit or nrm == 0 else x * (limit / nrm)
-
-
-def configure_servos(model: mujoco.MjModel, actuators: np.ndarray, kp, kd) -> None:
-    """Turn torque motors into servos: ``force = kp (ctrl - q) - kd qd``, force-limited.
-
-    Mutates ``model``: gain ``kp``, affine bias ``(0, -kp, -kd)``, control unlimited (the
-    force range still clamps the torque at the muscle's limit, N m).
-    """
-    a = np.asarray(actuators)
-    model.actuator_gaintype[a] = int(mujoco.mjtGain.mjGAIN_FIXED)
-    model.actuator_biastype[a] = int(mujoco.mjtBias.mjBIAS_AFFINE)
-    model.actuator_gainprm[a, :] = 0.0
-    model.actuator_gainprm[a, 0] = kp
-    model.actuator_biasprm[a, :] = 0.0
-    model.actuator_biasprm[a, 1] = -np.asarray(kp)
-    model.actuator_biasprm[a, 2] = -np.asarray(kd)
-    model.actuator_ctrllimited[a] = 0
 
 
 # --- the whole walk ------------------------------------------------------------

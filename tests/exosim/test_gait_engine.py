@@ -7,12 +7,17 @@ import math
 
 import exosim  # noqa: F401
 from exosim import conventions as cv
+from exosim.errors import ConfigError
+from exosim.gait import balance as bal
 from exosim.gait import dynamics as dyn
 from exosim.gait import summary as sm
 from exosim.gait import truth as tr
-from exosim.gait.engine import run_walk
+from exosim.gait.engine import GaitEngine, run_walk
+from exosim.humanoid import ServoActuation
 from exosim.scenario import level_walk
+from exosim.world import World
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -91,6 +96,94 @@ def test_summary_norm_stats_and_counts():
     assert ext.tolist() == [[4.0, 0.0, 4.0]]
 
 
+def test_capture_point_error_of_a_pendulum_at_rest_and_moving():
+    w0 = bal.lipm_omega(0.981)  # sqrt(10) rad/s
+    assert w0 == pytest.approx(math.sqrt(10.0))
+    assert np.allclose(bal.capture_point_error([0.02, 0.0, 0], [0, 0, 0], w0), [0.02, 0, 0])
+    # 0.1 m/s too fast sideways: step 0.1 / sqrt(10) = 31.6 mm further out
+    e = bal.capture_point_error([0, 0, 0], [0, 0.1, 0], w0)
+    assert e[1] == pytest.approx(0.1 / math.sqrt(10.0))
+    with pytest.raises(ValueError, match="-1"):
+        bal.lipm_omega(-1.0)
+
+
+# --- the world with joint servos ------------------------------------------------------------
+@pytest.fixture(scope="module")
+def servo_world():
+    sc = level_walk("S01", seed=1, length=2.0, duration_s=1.0)
+    w = World(sc, driver=GaitEngine(config=None, seed=1))
+    w.reset(seed=1)
+    yield w
+    w.close()
+
+
+def test_servo_actuation_is_kp_error_minus_kd_rate(servo_world):
+    m, d, h = servo_world.model, servo_world.data, servo_world.handles
+    act = servo_world.driver.actuation(servo_world.scenario.subject)
+    j = cv.human_joint_names().index("knee_l")
+    a = h.human_actuators[j]
+    kp, kd = act.kp_nm_per_rad[j], act.kd_nm_s_per_rad[j]
+    d.ctrl[a] = d.qpos[h.joint_qpos["knee_l"]] + 0.01
+    d.qvel[h.joint_dof["knee_l"]] = 0.5
+    mujoco.mj_forward(m, d)
+    limit = cv.JOINT_TORQUE_NM_PER_KG["knee"] * servo_world.scenario.subject.mass_kg
+    want = min(kp * 0.01 - kd * 0.5, limit)
+    assert d.actuator_force[a] == pytest.approx(want, rel=1e-9)
+
+
+def test_engine_refuses_a_world_with_torque_motors():
+    sc = level_walk("S01", seed=1, length=2.0, duration_s=1.0)
+    w = World(sc)  # no driver declared servos: torque motors
+    try:
+        with pytest.raises(ConfigError, match="servos"):
+            GaitEngine(seed=1).reset(w, np.random.default_rng(0))
+    finally:
+        w.close()
+    with pytest.raises(ValueError, match="stiffness"):
+        ServoActuation((0.0,), (1.0,))
+
+
+def test_online_distribution_carries_standing_weight_inside_the_feet(servo_world):
+    w = servo_world
+    eng = w.driver
+    m, d = w.model, w.data
+    eng.reset(w, np.random.default_rng(0))  # quiet standing, both feet down
+    mujoco.mj_forward(m, d)
+    con = bal.touching_spheres(m, d, eng.adr, w.scenario.route, np.array([True, True]), 0.004)
+    assert len(con) == 8
+    weight = float(m.body_mass.sum()) * G
+    wanted = np.zeros(6)
+    wanted[2] = weight  # hold the body up, no moment about the pelvis
+    dist = bal.distribute_root_wrench(m, d, eng.adr, con, wanted, np.ones(2),
+                                      np.ones(6), 0.8, weight / 8, 1e-6)  # fmt: skip
+    assert dist.grf[:, 2].sum() == pytest.approx(weight, rel=1e-3)
+    assert dist.grf[0, 2] == pytest.approx(dist.grf[1, 2], rel=0.05)  # symmetric stance
+    assert np.all(dist.forces[:, 2] >= -1e-9)
+    assert np.abs(dist.residual).max() < 1e-2 * weight
+    # a root force pulling the body down can only be residual
+    dist = bal.distribute_root_wrench(m, d, eng.adr, con, -wanted, np.ones(2),
+                                      np.ones(6), 0.8, weight / 8, 1e-6)  # fmt: skip
+    assert np.allclose(dist.forces, 0.0) and np.allclose(dist.residual, -wanted)
+
+
+def test_leg_offset_moves_the_foot_relative_to_the_pelvis(servo_world):
+    w = servo_world
+    eng = w.driver
+    m, d = w.model, w.data
+    eng.reset(w, np.random.default_rng(0))
+    mujoco.mj_forward(m, d)
+    foot = eng.adr.foot_body[0]
+    dofs = eng._leg_dof[0]
+    qadr = eng.adr.joint_qpos[eng._leg_j[0]]
+    x0, R0 = d.xpos[foot].copy(), d.xmat[foot].copy()
+    delta = np.array([0.02, 0.03, 0.0])  # 2 cm forward, 3 cm outward
+    dq = bal.leg_offset(m, d, foot, dofs, delta)
+    d.qpos[qadr] += dq
+    mujoco.mj_kinematics(m, d)
+    assert d.xpos[foot] - x0 == pytest.approx(delta, abs=2e-3)  # first order: mm-level
+    assert np.abs(d.xmat[foot] - R0).max() < 5e-3  # the sole keeps its orientation
+
+
 # --- physics ---------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def short_walk():
@@ -120,7 +213,9 @@ def test_short_level_walk_does_not_fall(short_walk):
 
 
 @pytest.mark.xfail(
-    reason="measured gap: residual mean ~0.10-0.15 bw, torque at its clip", strict=False
+    reason="measured gap (reference 3c30cde): level 20 m F 0.086/0.19 bw meets, torque p95 "
+    "0.080 bwh sits at its clip (target 0.05); stairs/route fall in SD (F 0.14-0.17/0.30)",
+    strict=False,
 )
 def test_short_level_walk_residual_within_targets(short_walk):
     sc, run = short_walk
