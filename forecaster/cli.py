@@ -61,6 +61,20 @@ def register(subparsers) -> None:
     p.add_argument("out", type=Path)
     p.set_defaults(func=cmd_export)
 
+    p = subparsers.add_parser(
+        "results", help="results page: SFTIK, ablations and references vs the paper"
+    )
+    p.add_argument("--data", required=True, type=Path, help="dataset (released layout)")
+    p.add_argument("--runs", required=True, type=Path, help="folder for the rows' checkpoints")
+    p.add_argument("--out", type=Path, default=Path("docs/results.md"))
+    p.add_argument("--fold", type=int, default=0)
+    p.add_argument("--epochs", type=int, default=30)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--no-train", action="store_true", help="fail instead of training a row")
+    p.add_argument("--note", default="", help="a line about the data, put under the title")
+    p.set_defaults(func=cmd_results)
+
 
 def _data_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
@@ -186,6 +200,23 @@ def cmd_evaluate(args) -> int:
     if args.plots:
         plot_terrains(pred, true, data.terrain[sel], args.plots)
     print(json.dumps(report, indent=2) if args.json else format_report(report))
+    return 0
+
+
+def cmd_results(args) -> int:
+    from forecaster.results import build_results, write_results
+
+    res = build_results(
+        args.data,
+        args.runs,
+        fold=args.fold,
+        epochs=args.epochs,
+        seed=args.seed,
+        device=args.device,
+        train_missing=not args.no_train,
+    )
+    write_results(res, args.out, args.note)
+    print(f"wrote {args.out} and {args.out.with_suffix('.json')}")
     return 0
 
 

@@ -114,6 +114,16 @@ CONFIGS: dict[str, SFTIKConfig] = {
     "rgb": replace(PAPER, image_input="rgb"),
     "rgbd": replace(PAPER, image_input="rgbd"),
 }
+# The ablations at the small size, for CPU training (docs/results.md).
+SMALL = CONFIGS["small"]
+CONFIGS.update(
+    {
+        "small-early-fusion": replace(SMALL, fusion="early"),
+        "small-late-fusion": replace(SMALL, fusion="late"),
+        "small-no-prev-image": replace(SMALL, inputs=("kinematics", "image_next")),
+        "small-no-imu": replace(SMALL, inputs=("image_next",)),
+    }
+)
 
 
 def get_config(name: str) -> SFTIKConfig:
