@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from exosim import conventions as cv
 from exosim.config import ExoConfig
 from exosim.errors import ConfigError
-from exosim.humanoid import box_inertia, composite_inertia
+from exosim.humanoid import box_inertia, composite_inertia, full_inertia
 
 import mujoco
 import numpy as np
@@ -143,14 +143,7 @@ def attach_exo(humanoid: mjcf.RootElement, config: ExoConfig) -> None:
         "inertial",
         mass=m_belt,
         pos=list(c_belt),
-        fullinertia=[
-            i_belt[0, 0],
-            i_belt[1, 1],
-            i_belt[2, 2],
-            i_belt[0, 1],
-            i_belt[0, 2],
-            i_belt[1, 2],
-        ],
+        fullinertia=full_inertia(i_belt),
     )
     visual = dict(contype=0, conaffinity=0, group=cv.EXO_GEOM_GROUP)
     belt.add(
@@ -209,14 +202,7 @@ def _add_link(humanoid, belt, config: ExoConfig, side: str, hip_y, y_housing, r_
         "inertial",
         mass=m_link,
         pos=list(c_link),
-        fullinertia=[
-            i_link[0, 0],
-            i_link[1, 1],
-            i_link[2, 2],
-            i_link[0, 1],
-            i_link[0, 2],
-            i_link[1, 2],
-        ],
+        fullinertia=full_inertia(i_link),
     )
     link.add(
         "joint",

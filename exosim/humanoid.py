@@ -139,19 +139,17 @@ def composite_inertia(parts):
     return mass, com, inertia
 
 
+def full_inertia(inertia) -> list[float]:
+    """MJCF ``fullinertia`` (Ixx, Iyy, Izz, Ixy, Ixz, Iyz) of a symmetric (3, 3) matrix."""
+    i = np.asarray(inertia, float)
+    return [i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]
+
+
 def _set_inertial(body, mass: float, pos, inertia) -> None:
     inertia = np.asarray(inertia, float)
     if inertia.ndim == 2:
-        full = [
-            inertia[0, 0],
-            inertia[1, 1],
-            inertia[2, 2],
-            inertia[0, 1],
-            inertia[0, 2],
-            inertia[1, 2],
-        ]
         body.inertial.diaginertia = None
-        body.inertial.fullinertia = full
+        body.inertial.fullinertia = full_inertia(inertia)
     else:
         body.inertial.fullinertia = None
         body.inertial.diaginertia = list(inertia)
