@@ -21,6 +21,10 @@ COMMAND_MODULES = [
     "exosim.commands.dataset",
     "exosim.commands.view",
     "exosim.commands.run",
+    "exosim.commands.regress",
+    "exosim.commands.sweep",
+    "exosim.commands.report",
+    "exosim.commands.bench",
     "forecaster.cli",
 ]
 

@@ -117,7 +117,9 @@ def run(args: argparse.Namespace) -> int:
     }
     d = Path(args.out)
     write_json(d / "scores.json", out)
-    write_npz(d / "loop.npz", **{f"tick/{k}": v for k, v in result.ticks.items()})
+    from exosim.report import run_arrays
+
+    write_npz(d / "loop.npz", **run_arrays(result))  # tick/* and the scored strides stride/*
     if args.json:
         print(json.dumps(out, indent=2))
     else:
