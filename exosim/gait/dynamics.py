@@ -41,6 +41,8 @@ REG = 1e-3  # weight of the force-norm regularisation against the residual (dime
 SHARE_RAMP_S = 0.06  # a foot's load share ramps over this after contact / before toe off
 SMOOTH_S = 0.015  # sd of the Gaussian smoothing of reference velocities/accelerations, s
 FINE_DT_S = 0.0025  # grid the reference is smoothed on, s
+JOINT_RATE_MAX_RAD_S = 10.0  # faster reference joint motion is a defect (human swing knee ~8):
+# limited (zero-phase) before the inverse dynamics, so the plan stays one feasible motion
 
 
 @dataclass(frozen=True)
@@ -152,6 +154,27 @@ def distribute(
     return beta, b - A @ beta
 
 
+def rate_limit(x: np.ndarray, dt: float, rate: float) -> np.ndarray:
+    """``x`` (N, ...) sampled every ``dt`` s with every step limited to ``rate * dt``.
+
+    Zero-phase: the mean of a forward and a backward rate-limited pass, so a motion within
+    the limit is returned unchanged and a spike is cut symmetrically about its time (the
+    mean of two signals within the limit is within it too).
+    """
+    x = np.asarray(x, float)
+    if not (rate > 0 and dt > 0):
+        raise ValueError(f"rate and dt must be > 0, got rate={rate!r}, dt={dt!r}")
+    step = rate * dt
+
+    def one_pass(a):
+        out = a.copy()
+        for i in range(1, len(a)):
+            out[i] = np.clip(a[i], out[i - 1] - step, out[i - 1] + step)
+        return out
+
+    return 0.5 * (one_pass(x) + one_pass(x[::-1])[::-1])
+
+
 def load_share(t: float, t_on: float, t_off: float, ramp: float = SHARE_RAMP_S) -> float:
     """Smooth 0..1 weight of a stance foot: rises after contact ``t_on``, falls to toe off."""
     u = min(max((t - t_on) / ramp, 0.0), 1.0)
@@ -162,13 +185,20 @@ def load_share(t: float, t_on: float, t_off: float, ramp: float = SHARE_RAMP_S) 
 
 # --- the reference as MuJoCo states ------------------------------------------------
 def reference_states(
-    adr: Addresses, model: mujoco.MjModel, ref, ts: np.ndarray, smooth_s: float = SMOOTH_S
+    adr: Addresses,
+    model: mujoco.MjModel,
+    ref,
+    ts: np.ndarray,
+    smooth_s: float = SMOOTH_S,
+    rate_max: float = JOINT_RATE_MAX_RAD_S,
 ):
     """(qpos (N, nq), qvel (N, nv), qacc (N, nv), samples) of the reference at times ``ts``.
 
-    Velocities and accelerations are Gaussian-smoothed over ``smooth_s`` seconds (sd): the
-    reference's accelerations have short spikes that no muscle would produce and that the
-    joint servos need not anticipate; positions are kept as they are. The exo joints follow
+    Joint angles are rate-limited at ``rate_max`` rad/s (:func:`rate_limit`, zero-phase;
+    motion within the limit is unchanged), joint rates and accelerations are their
+    derivatives; velocities and accelerations are Gaussian-smoothed over ``smooth_s``
+    seconds (sd): the reference's accelerations have short spikes that no muscle would
+    produce and that the joint servos need not anticipate. The exo joints follow
     the thigh (exo_hip = hip_flex, exo_abd = -hip_add: coaxial hinges, opposite abduction
     sign conventions).
     """
@@ -186,7 +216,11 @@ def reference_states(
         return np.stack([np.interp(ts, fine, x[:, j]) for j in range(x.shape[1])], axis=1)
 
     S = ref.sample_many(ts)
-    qd, qdd = at(smooth(F.qd)), at(smooth(F.qdd))
+    q_fine = rate_limit(F.q, h, rate_max)
+    qd_fine = np.gradient(q_fine, h, axis=0)
+    qd_s = smooth(qd_fine)
+    q_ts = at(q_fine)
+    qd, qdd = at(qd_s), at(np.gradient(qd_s, h, axis=0))
     pv, pa = at(smooth(F.pelvis_vel)), at(smooth(F.pelvis_acc))
     w = smooth(F.pelvis_angvel)
     alpha = at(np.gradient(w, h, axis=0))
@@ -206,14 +240,14 @@ def reference_states(
         Rt = R.reshape(3, 3).T
         qvel[i, rd + 3 : rd + 6] = Rt @ w[i]
         qacc[i, rd + 3 : rd + 6] = Rt @ alpha[i]
-    qpos[:, adr.joint_qpos] = S.q
+    qpos[:, adr.joint_qpos] = q_ts
     qvel[:, adr.joint_dof] = qd
     qacc[:, adr.joint_dof] = qdd
     if len(adr.exo_qpos):
         names = cv.human_joint_names()
         for k, s in enumerate(cv.SIDES):
             jf, ja = names.index(cv.sided("hip_flex", s)), names.index(cv.sided("hip_add", s))
-            for src, x, a in ((S.q, qpos, adr.exo_qpos), (qd, qvel, adr.exo_dof),
+            for src, x, a in ((q_ts, qpos, adr.exo_qpos), (qd, qvel, adr.exo_dof),
                               (qdd, qacc, adr.exo_dof)):  # fmt: skip
                 x[:, a[2 * k]] = src[:, jf]
                 x[:, a[2 * k + 1]] = -src[:, ja]
@@ -257,11 +291,16 @@ def _contact_jacobians(model, data, adr: Addresses, points, bodies):
 
 
 def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarray,
-                mu: float = MU, body_height_m: float = 1.75) -> FeedForward:  # fmt: skip
-    """:class:`FeedForward` of reference ``ref`` over ``route`` at times ``ts`` (s)."""
+                mu: float = MU, body_height_m: float = 1.75,
+                rate_max: float = JOINT_RATE_MAX_RAD_S, states=None) -> FeedForward:  # fmt: skip
+    """:class:`FeedForward` of reference ``ref`` over ``route`` at times ``ts`` (s); joint
+    rates limited at ``rate_max`` rad/s (:func:`reference_states`), or of ``states``
+    (qpos, qvel, qacc, samples) if given (e.g. from :func:`dynamic_filter`)."""
     m = _scratch_model(model)
     d = mujoco.MjData(m)
-    qpos, qvel, qacc, S = reference_states(adr, m, ref, ts)
+    if states is None:
+        states = reference_states(adr, m, ref, ts, rate_max=rate_max)
+    qpos, qvel, qacc, S = states
     n = len(ts)
     nj = len(adr.joint_dof)
     rd = adr.root_dof
@@ -353,3 +392,91 @@ def _scratch_model(model: mujoco.MjModel) -> mujoco.MjModel:
         mujoco.mjtDisableBit.mjDSBL_EQUALITY
     )
     return m
+
+
+# --- dynamic filter: make the planned motion one the feet can carry ------------------------------
+FILTER_CUTOFF_RAD_S = 2.0  # pelvis shifts slower than this are suppressed (no drift), rad/s
+FILTER_ITERATIONS = 3
+FILTER_SHIFT_MAX_M = 0.08  # |pelvis shift| per axis is clipped here
+
+
+def shift_profile(
+    accel: np.ndarray, dt: float, cutoff_rad_s: float = FILTER_CUTOFF_RAD_S, pin_s: float = 0.3
+):
+    """(N,) position shift ``d`` (m) whose second difference follows ``accel`` (N,) m/s^2,
+    without drift: minimises ``|D2 d - accel|^2 + w_c^4 |d|^2`` (``w_c`` = ``cutoff_rad_s``),
+    i.e. ``d ~ accel / (-w^2)`` for components faster than ``w_c`` and ~0 below it. The
+    first and last ``pin_s`` seconds are held at ~0 (quiet standing stays where it is)."""
+    from scipy.sparse import diags
+    from scipy.sparse.linalg import spsolve
+
+    n = len(accel)
+    if n < 3:
+        return np.zeros(n)
+    D2 = diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(n - 2, n)) / dt**2
+    pen = np.full(n, cutoff_rad_s**4)
+    k = min(int(round(pin_s / dt)), n // 2)
+    if k:
+        pen[:k] = pen[n - k :] = 1e6 / dt**4
+    A = (D2.T @ D2 + diags(pen)).tocsc()
+    b = D2.T @ np.asarray(accel, float)[1:-1]
+    return spsolve(A, b)
+
+
+def dynamic_filter(model, adr: Addresses, states, ff: FeedForward, dt: float):
+    """States whose pelvis moves by the shift that removes the plan's residual force.
+
+    The residual root force ``r`` (N, world) of ``ff`` is what no contact could supply: the
+    motion asks the body to accelerate where the feet cannot push it. Accelerating the pelvis
+    by ``-r / m`` less removes that demand; :func:`shift_profile` turns it into a bounded
+    shift (m, world), and the legs absorb it with damped least squares on each foot's
+    Jacobian (position and orientation kept), so the feet stay on their footholds and swing
+    paths (the joint change Gaussian-smoothed over ``SMOOTH_S``). Velocities and
+    accelerations follow by central differences.
+    Returns new (qpos, qvel, qacc, samples).
+    """
+    qpos, qvel, qacc, S = (np.array(x, copy=True) if i < 3 else x for i, x in enumerate(states))
+    mass = float(model.body_mass.sum())
+    shift = np.zeros((len(qpos), 3))
+    for ax in range(2):  # horizontal only: a vertical shift meets the straight stance knee
+        shift[:, ax] = shift_profile(-ff.residual[:, ax] / mass, dt)
+    shift = np.clip(shift, -FILTER_SHIFT_MAX_M, FILTER_SHIFT_MAX_M)
+    d = mujoco.MjData(model)
+    r, rd = adr.root_qpos, adr.root_dof
+    names = cv.human_joint_names()
+    leg = [[names.index(cv.sided(j, s)) for j in ("hip_flex", "hip_add", "hip_rot", "knee",
+            "ankle_flex", "ankle_inv")] for s in cv.SIDES]  # fmt: skip
+    jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    nj = len(adr.joint_dof)
+    corr = np.zeros((len(qpos), nj))  # joint change, rad
+    for i in range(len(qpos)):
+        d.qpos[:] = qpos[i]
+        mujoco.mj_kinematics(model, d)
+        mujoco.mj_comPos(model, d)
+        for k in range(2):
+            dofs = adr.joint_dof[leg[k]]
+            mujoco.mj_jacBody(model, d, jp, jr, int(adr.foot_body[k]))
+            A = np.vstack([jp[:, dofs], jr[:, dofs]])
+            b = np.concatenate([-shift[i], np.zeros(3)])
+            corr[i, leg[k]] = np.linalg.solve(A.T @ A + 1e-3 * np.eye(6), A.T @ b)
+        qpos[i, r : r + 3] += shift[i]
+    corr = gaussian_filter1d(corr, SMOOTH_S / dt, axis=0, mode="nearest")
+    qpos[:, adr.joint_qpos] += corr
+    for x, y in ((shift, (rd, rd + 3)), (corr, None)):
+        v = np.gradient(x, dt, axis=0)
+        a = np.gradient(v, dt, axis=0)
+        if y is None:
+            qvel[:, adr.joint_dof] += v
+            qacc[:, adr.joint_dof] += a
+        else:
+            qvel[:, y[0] : y[1]] += v
+            qacc[:, y[0] : y[1]] += a
+    if len(adr.exo_qpos):
+        for k, s in enumerate(cv.SIDES):
+            jf, ja = names.index(cv.sided("hip_flex", s)), names.index(cv.sided("hip_add", s))
+            for src, x, a in ((qpos[:, adr.joint_qpos], qpos, adr.exo_qpos),
+                              (qvel[:, adr.joint_dof], qvel, adr.exo_dof),
+                              (qacc[:, adr.joint_dof], qacc, adr.exo_dof)):  # fmt: skip
+                x[:, a[2 * k]] = src[:, jf]
+                x[:, a[2 * k + 1]] = -src[:, ja]
+    return qpos, qvel, qacc, S, shift

@@ -60,6 +60,8 @@ class EngineConfig:
     balance_omega: float = 3.0  # rad/s: pelvis position feedback bandwidth
     balance_zeta: float = 1.0
     balance_rot_omega: float = 5.0  # rad/s: pelvis orientation feedback bandwidth
+    balance_rot_axes: tuple[float, float, float] = (1.0, 1.0, 0.2)  # gain share about world
+    # x (roll), y (pitch), z (yaw): the stance hip's rotation servo and foot friction hold yaw
     balance: str = "plan"  # "plan": precomputed stance map; "online": live contact NNLS
     leg_share: float = 0.5  # "plan": fraction of the balance wrench the stance legs supply
     residual_pd_share: float = 1.0  # "plan": fraction of the balance wrench on the residual
@@ -74,6 +76,8 @@ class EngineConfig:
     placement_inward_m: float = 0.04  # limit of a shift toward the other foot
     placement_stairs_m: float = 0.03  # fore-aft limit on stairs: the foot stays on its tread
     placement_freeze: float = 0.8  # fraction of the swing after which the target is held
+    joint_rate_max_rad_s: float = dyn.JOINT_RATE_MAX_RAD_S  # reference rates limited here
+    filter_iterations: int = dyn.FILTER_ITERATIONS  # dynamic filter passes (0: off)
     swing_lift_deg: float = 4.0  # extra hip/knee/ankle flexion (1:2:1) at mid-swing: clearance
     warp_time_s: float = 1.0  # the reference clock catches up a pelvis lag over about this
     warp_limit: float = 0.25  # the reference clock runs at 1 +- this
@@ -131,10 +135,19 @@ class GaitEngine:
         self.mass = float(m.body_mass.sum())
         self.weight = self.mass * 9.81
         self.height = sc.subject.height_m
-        ff = dyn.feedforward(m, self.adr, ref, sc.route, self.t_grid, body_height_m=self.height)
-        self.ff = ff
-        qpos, qvel, _, S = dyn.reference_states(self.adr, m, ref, self.t_grid)
         cfg = self.config
+        rmax = cfg.joint_rate_max_rad_s
+        states = dyn.reference_states(self.adr, m, ref, self.t_grid, rate_max=rmax)
+        ff = dyn.feedforward(m, self.adr, ref, sc.route, self.t_grid, body_height_m=self.height,
+                             states=states)  # fmt: skip
+        self.pelvis_shift = np.zeros((len(self.t_grid), 3))
+        for _ in range(cfg.filter_iterations):  # the dynamic filter (see module doc)
+            *states, shift = dyn.dynamic_filter(m, self.adr, states, ff, self.dt_c)
+            self.pelvis_shift += shift
+            ff = dyn.feedforward(m, self.adr, ref, sc.route, self.t_grid,
+                                 body_height_m=self.height, states=states)  # fmt: skip
+        self.ff = ff
+        qpos, qvel, _, S = states
         self.kp, self.kd = servo_gains(sc.subject.mass_kg, cfg)
         self._acts = h.human_actuators
         self._tlim = m.actuator_forcerange[self._acts, 1].copy()
@@ -145,7 +158,7 @@ class GaitEngine:
         self._q_ref = q_ref
         self._com, self._com_vel = reference_com(m, qpos, h.pelvis, self.dt_c)
         self._contact = S.contact.astype(bool)
-        self._pel_pos = S.pelvis_pos
+        self._pel_pos = qpos[:, h.root_qpos : h.root_qpos + 3]
         self._pel_quat = S.pelvis_quat
         self._pel_vel = qvel[:, h.root_dof : h.root_dof + 3]
         self._pel_angvel = S.pelvis_angvel  # world frame
@@ -168,6 +181,7 @@ class GaitEngine:
         inertia = self.mass * (0.25 * self.height) ** 2  # whole body about the pelvis, rough
         wr = cfg.balance_rot_omega
         self._k_rot, self._d_rot = inertia * wr * wr, inertia * 2 * z * wr
+        self._rot_axes = np.asarray(cfg.balance_rot_axes, float)
         self._fmax = cfg.residual_max_bw * self.weight
         self._tmax = cfg.residual_torque_max_bwh * self.weight * self.height
         # initial state: the reference's quiet standing
@@ -238,7 +252,7 @@ class GaitEngine:
         e_r = R @ err
         e_w = self._pel_angvel[i] - omega_w
         F = self._k_lin * e_p + self._d_lin * e_v
-        T = self._k_rot * e_r + self._d_rot * e_w
+        T = self._rot_axes * (self._k_rot * e_r + self._d_rot * e_w)
         if cfg.balance == "online":
             Fr, Tr, tau_ff = self._online_balance(m, d, tau, i, F, T, R)
         else:  # the planned stance map and the plan's residual (precomputed)

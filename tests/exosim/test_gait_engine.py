@@ -48,6 +48,40 @@ def test_distribute_supports_weight_with_one_point_and_reports_what_it_cannot():
     assert np.allclose(beta, 0) and np.allclose(res, -b)
 
 
+def test_rate_limit_keeps_slow_motion_and_cuts_a_spike_symmetrically():
+    dt = 0.001
+    t = np.arange(0, 1, dt)
+    slow = 0.5 * np.sin(2 * np.pi * t)  # peak rate pi rad/s
+    assert np.allclose(dyn.rate_limit(slow, dt, 10.0), slow)
+    spike = np.where(abs(t - 0.5) < 0.005, 1.0, 0.0)  # 1 rad for 10 ms
+    y = dyn.rate_limit(spike, dt, 10.0)
+    assert np.abs(np.diff(y)).max() <= 10.0 * dt + 1e-12
+    # the forward ramp (up 10 rad/s from 0.495 s) and the backward one (from 0.505 s) sum to
+    # 10 rad/s x 10 ms over the spike: the mean is a plateau of 0.05 rad
+    assert y.max() == pytest.approx(0.05, abs=1e-3)
+    assert np.sum(t * y) / np.sum(y) == pytest.approx(0.5, abs=1e-3)  # centred: not delayed
+    with pytest.raises(ValueError, match="rate"):
+        dyn.rate_limit(slow, dt, 0.0)
+
+
+def test_shift_profile_follows_fast_accelerations_and_ignores_slow_ones():
+    dt = 0.01
+    t = np.arange(0, 20, dt)
+    w = 2 * np.pi * 1.0  # 1 Hz, well above the 2 rad/s cutoff
+    acc = -(w**2) * 0.02 * np.sin(w * t)  # the acceleration of 0.02 sin(w t)
+    d = dyn.shift_profile(acc, dt, cutoff_rad_s=2.0, pin_s=0.0)
+    mid = (t > 5) & (t < 15)  # boundary transients decay as exp(-w_c t / sqrt 2)
+    # |H| = w^2 / (w^2 + w_c^4 / w^2) (least squares in frequency): 0.994 at 1 Hz
+    gain = w**2 / (w**2 + 2.0**4 / w**2)
+    assert np.allclose(d[mid], gain * 0.02 * np.sin(w * t[mid]), atol=5e-4)
+    # a constant acceleration is not integrated into drift: its shift is bounded by a / w_c^2
+    d = dyn.shift_profile(np.full(len(t), 1.0), dt, cutoff_rad_s=2.0, pin_s=0.0)
+    assert np.abs(d).max() <= 1.0 / 2.0**2 + 1e-6
+    # pinned ends stay at zero
+    d = dyn.shift_profile(acc, dt, cutoff_rad_s=2.0, pin_s=0.3)
+    assert np.abs(d[:30]).max() < 1e-4 and np.abs(d[-30:]).max() < 1e-4
+
+
 def test_load_share_ramps_in_and_out():
     assert dyn.load_share(0.0, 0.0, 1.0) == 0.0
     assert dyn.load_share(0.5, 0.0, 1.0) == 1.0
@@ -212,11 +246,6 @@ def test_short_level_walk_does_not_fall(short_walk):
     assert a["truth/grf_n"][:, :, 2].sum(1).mean() > 0.85 * w
 
 
-@pytest.mark.xfail(
-    reason="measured gap (reference 3c30cde): level 20 m F 0.086/0.19 bw meets, torque p95 "
-    "0.080 bwh sits at its clip (target 0.05); stairs/route fall in SD (F 0.14-0.17/0.30)",
-    strict=False,
-)
 def test_short_level_walk_residual_within_targets(short_walk):
     sc, run = short_walk
     a = run.truth.arrays()
