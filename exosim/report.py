@@ -523,3 +523,102 @@ def make_report(run_dirs: Sequence[str | Path], out: str | Path) -> list[Path]:
         tmp.write_text(summary_markdown(runs, figs))
     written.append(out / "report.md")
     return written
+
+
+# --- sweeps ----------------------------------------------------------------------------------
+SWEEP_METRICS = ("forecast_rmse_deg", "tracking_rmse_deg", "phase_rmse_pct", "assist_fraction",
+                 "human_hip_torque_rms_change_pct", "peak_torque_nm")  # fmt: skip
+
+
+def _num(v) -> float:
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return math.nan
+    return x
+
+
+def sweep_groups(rows: Sequence[dict]) -> list[str]:
+    """Score groups with strides in any row: overall, terrains, transitions."""
+
+    def some(g: str) -> bool:
+        return any(_num(r.get(f"{g}.strides")) > 0 for r in rows)
+
+    return ["overall", *[g for g in (*cv.TERRAIN_LABELS, "transitions") if some(g)]]
+
+
+def _method(r: dict) -> str:
+    return f"{r['forecaster']}+{r['controller']}"
+
+
+def sweep_markdown(rows: Sequence[dict]) -> str:
+    """Mean +- sd over the sweep's runs, per method and score group; the runs that fell."""
+    methods = list(dict.fromkeys(_method(r) for r in rows))
+    subjects = sorted({str(r["subject"]) for r in rows})
+    scen = sorted({str(r["scenario"]) for r in rows})
+    lines = ["# exosim sweep", "",
+             f"{len(rows)} runs: scenarios {', '.join(scen)}; subjects {', '.join(subjects)}; "
+             f"methods {', '.join(methods)}. Mean +- sd over runs (one run = one scenario, "
+             "subject and seed). Every value per run is in results.csv.", "",
+             "| group | method | runs | fell | " + " | ".join(SWEEP_METRICS) + " |",
+             "|---|---|---|---|" + "---|" * len(SWEEP_METRICS)]  # fmt: skip
+    for g in sweep_groups(rows):
+        for m in methods:
+            rs = [r for r in rows if _method(r) == m and _num(r.get(f"{g}.strides")) > 0]
+            if not rs:
+                continue
+            cells = [g, m, str(len(rs)), str(sum(str(r["fell"]).lower() == "true" for r in rs))]
+            for k in SWEEP_METRICS:
+                v = np.array([_num(r.get(f"{g}.{k}")) for r in rs])
+                v = v[np.isfinite(v)]
+                cells.append("-" if not len(v) else f"{v.mean():.3g} +- {v.std():.2g}")
+            lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "![rmse_box.png](rmse_box.png)", "",
+              "Forecast and tracking RMSE per run (subject x scenario x seed), per group and "
+              "method.", ""]  # fmt: skip
+    return "\n".join(lines)
+
+
+def figure_sweep_box(rows: Sequence[dict]):
+    """Box plots over runs of forecast and tracking RMSE per score group, one box per method."""
+    plt = _plt()
+    groups = sweep_groups(rows)
+    methods = list(dict.fromkeys(_method(r) for r in rows))
+    width = 0.8 / len(methods)
+    fig, axes = plt.subplots(1, 2, figsize=(max(7.0, 1.1 * len(groups) * len(methods) + 3), 3.8))
+    for ax, what in zip(axes, ("forecast_rmse_deg", "tracking_rmse_deg"), strict=True):
+        for i, m in enumerate(methods):
+            data = []
+            for g in groups:
+                v = np.array([_num(r.get(f"{g}.{what}")) for r in rows if _method(r) == m])
+                data.append(v[np.isfinite(v)])
+            pos = [j + (i - (len(methods) - 1) / 2) * width for j in range(len(groups))]
+            keep = [(p, d) for p, d in zip(pos, data, strict=True) if len(d)]
+            if keep:
+                bp = ax.boxplot([d for _, d in keep], positions=[p for p, _ in keep],
+                                widths=width * 0.9, patch_artist=True)  # fmt: skip
+                for med in bp["medians"]:
+                    med.set_color("black")
+                for b in bp["boxes"]:
+                    b.set_facecolor(COLORS[i % len(COLORS)])
+                    b.set_alpha(0.6)
+            ax.plot([], [], "s", color=COLORS[i % len(COLORS)], label=m)
+        ax.set_xticks(range(len(groups)), groups)
+        ax.set_xlim(-0.6, len(groups) - 0.4)
+        ax.set_ylabel(what.replace("_deg", " (deg)").replace("_", " "))
+        ax.grid(axis="y", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"sweep: {len(rows)} runs")
+    fig.tight_layout()
+    return fig
+
+
+def sweep_report(rows: Sequence[dict], out: str | Path) -> list[Path]:
+    """``report.md`` and ``rmse_box.png`` of a sweep's rows (dicts or the CSV's strings)."""
+    from exosim.io import atomic_path, save_figure
+
+    out = Path(out)
+    save_figure(figure_sweep_box(rows), out / "rmse_box.png")
+    with atomic_path(out / "report.md") as tmp:
+        tmp.write_text(sweep_markdown(rows))
+    return [out / "rmse_box.png", out / "report.md"]
