@@ -314,12 +314,114 @@ def _one_sided(v, h):
     return P, V, A
 
 
+def _geometric_legs(plan, route, t, g, legs, rad, contact, ankle, pitch, foot_y, hip):
+    """Legs of the geometric reference: stance by IK, swing from the templates warped onto
+    the footholds and lifted over the terrain. Fills ``ankle``, ``pitch`` and ``foot_y`` of
+    the swings in place; returns per side thigh, knee, ankle dorsiflexion (n,), rad."""
+    geo = plan.geometry
+    n = len(t)
+    # Stance legs by IK; swing legs as template + a joint-space quintic correction that
+    # meets the stance joint states (angle, rate, acceleration) at toe off and contact.
+    spl_hip = {s: CubicSpline(t, hip[s][:, [0, 2]]) for s in cv.SIDES}
+    TH = {s: np.zeros(n) for s in cv.SIDES}
+    KN = {s: np.zeros(n) for s in cv.SIDES}
+    DF = {s: np.zeros(n) for s in cv.SIDES}
+    h = 0.004
+    for s in cv.SIDES:
+        c = contact[s]
+        d = ankle[s][c] - hip[s][c][:, [0, 2]]
+        TH[s][c], KN[s][c] = leg_ik(geo, d[:, 0], d[:, 1])
+        DF[s][c] = pitch[s][c] - (TH[s][c] - KN[s][c])
+        leg = legs[s]
+
+        def stance_state(f, times, hip_of=spl_hip[s]):
+            a, b = _stance_foot(plan, f, times)
+            dd = a - hip_of(times)
+            th, kn = leg_ik(geo, dd[:, 0], dd[:, 1])
+            return np.stack([th, kn, b - (th - kn)], 1)
+
+        for j in range(len(leg.steps) - 1):
+            f0, f1 = leg.steps[j], leg.steps[j + 1]
+            if not math.isfinite(f0.t_toe_off):
+                continue
+            t_a, t_b = f0.t_toe_off, f1.t_contact
+            T = t_b - t_a
+            m = (t > t_a) & (t < t_b)
+            u = (t[m] - t_a) / T
+            th_t, kn_t = rad[s]["thigh"][m], rad[s]["knee"][m]
+            a_t = hip[s][m][:, [0, 2]] + np.stack(leg_fk(geo, th_t, kn_t), 1)
+            b_t = rad[s]["ankle"][m] + th_t - kn_t
+            # template foot path and pitch at the ends, from inside the swing
+            tt = np.array([t_a, t_a + h, t_a + 2 * h, t_b, t_b - h, t_b - 2 * h])
+            chs = _template_channels(leg, tt, np.interp(tt, t, g))
+            th, kn, an = (np.radians(chs[k]) for k in ("thigh", "knee", "ankle"))
+            ae = np.column_stack([spl_hip[s](tt) + np.stack(leg_fk(geo, th, kn), 1), an + th - kn])
+            P, V, A = _one_sided(ae, h)
+            # stance foot states at the ends, from inside the stances
+            sa = np.array([t_a, t_a - h, t_a - 2 * h, t_b, t_b + h, t_b + 2 * h])
+            fa = np.vstack([np.column_stack(_stance_foot(plan, f0, sa[:3])),
+                            np.column_stack(_stance_foot(plan, f1, sa[3:]))])  # fmt: skip
+            S, SV, SA = _one_sided(fa, -h)
+            D, DV, DA = S - P, SV - V, SA - A
+            corr = hermite5(u, D[0], DV[0], 0 * DA[0], D[1], DV[1], 0 * DA[1], T)
+            a_sw = a_t + corr[:, :2]
+            b_sw = b_t + corr[:, 2]
+            qs = np.zeros((len(u), 3))
+            dd = a_sw - hip[s][m][:, [0, 2]]
+            qs[:, 0], qs[:, 1] = leg_ik(geo, dd[:, 0], dd[:, 1])
+            qs[:, 2] = b_sw - (qs[:, 0] - qs[:, 1])
+            stairs = f0.label in ("SA", "SD") or f1.label in ("SA", "SD")
+            clear = STAIR_CLEARANCE_M if stairs else LEVEL_CLEARANCE_M
+            margin = clear * np.clip(np.minimum(u / 0.25, (1 - u) / 0.12), 0, 1)
+            pts = sole_points(geo)
+
+            def deficits(a_sw, b_sw, pts=pts, margin=margin):
+                out = np.zeros((len(pts), len(a_sw)))
+                for i, p in enumerate(pts):
+                    xz = foot_point(a_sw, b_sw, p)
+                    ground = np.max([route.height_at(xz[:, 0] + o) for o in (-0.02, 0, 0.02)], 0)
+                    out[i] = ground + margin - xz[:, 1]
+                return out
+
+            # a toe that digs in is first cured by pitching the foot up (ankle dorsiflexion),
+            # what remains by lifting the foot (hip and knee flexion)
+            dfc = deficits(a_sw, b_sw)
+            toe_def = np.maximum(dfc[-1] - np.maximum(dfc[0], 0), 0)
+            if toe_def.max() > 1e-4:
+                b_sw = b_sw + _lift_envelope(u, toe_def / (geo.toe_fwd + geo.heel_back) * 1.1)
+            for _ in range(3):
+                deficit = deficits(a_sw, b_sw).max(axis=0)
+                if deficit.max() < 1e-4:
+                    break
+                a_sw[:, 1] += _lift_envelope(u, deficit + 0.002)
+            dd = a_sw - hip[s][m][:, [0, 2]]
+            qs[:, 0], qs[:, 1] = leg_ik(geo, dd[:, 0], dd[:, 1])
+            qs[:, 2] = b_sw - (qs[:, 0] - qs[:, 1])
+            TH[s][m], KN[s][m], DF[s][m] = qs[:, 0], qs[:, 1], qs[:, 2]
+            ankle[s][m], pitch[s][m] = a_sw, b_sw
+            foot_y[s][m] = f0.y + (f1.y - f0.y) * smoothstep(u)
+
+    return TH, KN, DF
+
+
 def build_reference(
-    plan: FootstepPlan, route, subject: Subject, rng: np.random.Generator
+    plan: FootstepPlan,
+    route,
+    subject: Subject,
+    rng: np.random.Generator,
+    method: str = "geometric",
+    smooth_config=None,
 ) -> ReferenceTrajectory:
     """Reference kinematics for ``plan`` on ``route`` (the route's ``height_at`` is used to
     clear the terrain under the swing foot). ``rng`` draws stride-to-stride amplitude
-    variation. Same inputs and rng state -> same reference."""
+    variation. Same inputs and rng state -> same reference.
+
+    ``method``: "geometric" (pelvis through knots, stance IK, swing template warped onto the
+    footholds) or "nlp" (pelvis and legs of the whole walk smoothed in one NLP under the
+    foothold and clearance constraints, :mod:`exosim.gait.stride_opt`, configured by
+    ``smooth_config``, a :class:`~exosim.gait.stride_opt.SmoothConfig`)."""
+    if method not in ("geometric", "nlp"):
+        raise ValueError(f"method must be 'geometric' or 'nlp', got {method!r}")
     geo = plan.geometry
     t = np.arange(0.0, plan.t_end + 1e-9, GRID_DT_S)
     n = len(t)
@@ -412,6 +514,14 @@ def build_reference(
     pz = gaussian_filter1d(pz, 0.01 / GRID_DT_S, mode="nearest")
     k = 0.003
     pz = -k * np.logaddexp(-pz / k, -cap / k)  # smooth minimum
+    nlp = None
+    if method == "nlp":
+        from exosim.gait.stride_opt import solve_reference_legs
+
+        nlp = solve_reference_legs(
+            plan, route, t, g, legs, contact, ankle, pitch, hip_off, px, pz, smooth_config
+        )
+        px, pz = nlp.px, nlp.pz
     # Lateral: a linear inverted pendulum whose ZMP follows the stance foot (handed over
     # through double support), about the support under it.
     wsum = np.maximum(w["left"] + w["right"], 1e-9)
@@ -423,86 +533,13 @@ def build_reference(
     pel = np.stack([px, py, pz], axis=1)
     hip = {s: pel + hip_off[s] for s in cv.SIDES}
 
-    # Stance legs by IK; swing legs as template + a joint-space quintic correction that
-    # meets the stance joint states (angle, rate, acceleration) at toe off and contact.
-    spl_hip = {s: CubicSpline(t, hip[s][:, [0, 2]]) for s in cv.SIDES}
-    TH = {s: np.zeros(n) for s in cv.SIDES}
-    KN = {s: np.zeros(n) for s in cv.SIDES}
-    DF = {s: np.zeros(n) for s in cv.SIDES}
-    h = 0.004
-    for s in cv.SIDES:
-        c = contact[s]
-        d = ankle[s][c] - hip[s][c][:, [0, 2]]
-        TH[s][c], KN[s][c] = leg_ik(geo, d[:, 0], d[:, 1])
-        DF[s][c] = pitch[s][c] - (TH[s][c] - KN[s][c])
-        leg = legs[s]
+    if method == "nlp":
+        from exosim.gait.stride_opt import fill_swings
 
-        def stance_state(f, times, hip_of=spl_hip[s]):
-            a, b = _stance_foot(plan, f, times)
-            dd = a - hip_of(times)
-            th, kn = leg_ik(geo, dd[:, 0], dd[:, 1])
-            return np.stack([th, kn, b - (th - kn)], 1)
-
-        for j in range(len(leg.steps) - 1):
-            f0, f1 = leg.steps[j], leg.steps[j + 1]
-            if not math.isfinite(f0.t_toe_off):
-                continue
-            t_a, t_b = f0.t_toe_off, f1.t_contact
-            T = t_b - t_a
-            m = (t > t_a) & (t < t_b)
-            u = (t[m] - t_a) / T
-            th_t, kn_t = rad[s]["thigh"][m], rad[s]["knee"][m]
-            a_t = hip[s][m][:, [0, 2]] + np.stack(leg_fk(geo, th_t, kn_t), 1)
-            b_t = rad[s]["ankle"][m] + th_t - kn_t
-            # template foot path and pitch at the ends, from inside the swing
-            tt = np.array([t_a, t_a + h, t_a + 2 * h, t_b, t_b - h, t_b - 2 * h])
-            chs = _template_channels(leg, tt, np.interp(tt, t, g))
-            th, kn, an = (np.radians(chs[k]) for k in ("thigh", "knee", "ankle"))
-            ae = np.column_stack([spl_hip[s](tt) + np.stack(leg_fk(geo, th, kn), 1), an + th - kn])
-            P, V, A = _one_sided(ae, h)
-            # stance foot states at the ends, from inside the stances
-            sa = np.array([t_a, t_a - h, t_a - 2 * h, t_b, t_b + h, t_b + 2 * h])
-            fa = np.vstack([np.column_stack(_stance_foot(plan, f0, sa[:3])),
-                            np.column_stack(_stance_foot(plan, f1, sa[3:]))])  # fmt: skip
-            S, SV, SA = _one_sided(fa, -h)
-            D, DV, DA = S - P, SV - V, SA - A
-            corr = hermite5(u, D[0], DV[0], 0 * DA[0], D[1], DV[1], 0 * DA[1], T)
-            a_sw = a_t + corr[:, :2]
-            b_sw = b_t + corr[:, 2]
-            qs = np.zeros((len(u), 3))
-            dd = a_sw - hip[s][m][:, [0, 2]]
-            qs[:, 0], qs[:, 1] = leg_ik(geo, dd[:, 0], dd[:, 1])
-            qs[:, 2] = b_sw - (qs[:, 0] - qs[:, 1])
-            stairs = f0.label in ("SA", "SD") or f1.label in ("SA", "SD")
-            clear = STAIR_CLEARANCE_M if stairs else LEVEL_CLEARANCE_M
-            margin = clear * np.clip(np.minimum(u / 0.25, (1 - u) / 0.12), 0, 1)
-            pts = sole_points(geo)
-
-            def deficits(a_sw, b_sw, pts=pts, margin=margin):
-                out = np.zeros((len(pts), len(a_sw)))
-                for i, p in enumerate(pts):
-                    xz = foot_point(a_sw, b_sw, p)
-                    ground = np.max([route.height_at(xz[:, 0] + o) for o in (-0.02, 0, 0.02)], 0)
-                    out[i] = ground + margin - xz[:, 1]
-                return out
-
-            # a toe that digs in is first cured by pitching the foot up (ankle dorsiflexion),
-            # what remains by lifting the foot (hip and knee flexion)
-            dfc = deficits(a_sw, b_sw)
-            toe_def = np.maximum(dfc[-1] - np.maximum(dfc[0], 0), 0)
-            if toe_def.max() > 1e-4:
-                b_sw = b_sw + _lift_envelope(u, toe_def / (geo.toe_fwd + geo.heel_back) * 1.1)
-            for _ in range(3):
-                deficit = deficits(a_sw, b_sw).max(axis=0)
-                if deficit.max() < 1e-4:
-                    break
-                a_sw[:, 1] += _lift_envelope(u, deficit + 0.002)
-            dd = a_sw - hip[s][m][:, [0, 2]]
-            qs[:, 0], qs[:, 1] = leg_ik(geo, dd[:, 0], dd[:, 1])
-            qs[:, 2] = b_sw - (qs[:, 0] - qs[:, 1])
-            TH[s][m], KN[s][m], DF[s][m] = qs[:, 0], qs[:, 1], qs[:, 2]
-            ankle[s][m], pitch[s][m] = a_sw, b_sw
-            foot_y[s][m] = f0.y + (f1.y - f0.y) * smoothstep(u)
+        TH, KN, DF = fill_swings(plan, t, nlp, ankle, pitch, foot_y, hip)
+    else:
+        TH, KN, DF = _geometric_legs(plan, route, t, g, legs, rad, contact, ankle, pitch,
+                                     foot_y, hip)  # fmt: skip
 
     # Leg IK and the joint vector.
     q = np.zeros((n, len(JOINT_NAMES)))
@@ -784,11 +821,14 @@ class ReferenceTrajectory:
         return [(float(m[i]), float(m[i + 1]), labs[i + 1]) for i in range(len(m) - 1)]
 
 
-def reference_for_route(route, subject: Subject, seed: int = 0) -> ReferenceTrajectory:
-    """Plan and build the reference of ``subject`` walking ``route`` from one seed."""
+def reference_for_route(
+    route, subject: Subject, seed: int = 0, method: str = "geometric", smooth_config=None
+) -> ReferenceTrajectory:
+    """Plan and build the reference of ``subject`` walking ``route`` from one seed
+    (``method`` and ``smooth_config`` as :func:`build_reference`)."""
     rng = np.random.default_rng(seed)
     plan = plan_footsteps(route, subject, rng)
-    return build_reference(plan, route, subject, rng)
+    return build_reference(plan, route, subject, rng, method, smooth_config)
 
 
 def thigh_cycles(ref: ReferenceTrajectory) -> dict[str, np.ndarray]:
