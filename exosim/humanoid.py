@@ -44,7 +44,8 @@ Sites
 Contact: only the four foot spheres per foot (``heel_med/lat``, ``toe_med/lat``) collide,
 with contype ``conventions.FOOT_CONTYPE`` / conaffinity ``TERRAIN_CONTYPE``: they touch the
 terrain (contype 1) and nothing of the person. Their priority 1 makes their solref
-(0.008 s, 1), solimp and friction (1.0) win over the terrain's in every foot contact.
+(``FOOT_SOLREF``: 0.005 s, 1), solimp and friction (1.0) win over the terrain's in every
+foot contact.
 Actuators: one ``<motor>`` ``m_<joint>`` (gear 1, N m, + along the joint's sign) per human
 hinge, in ``conventions.human_joint_names()`` order, limited to
 ``JOINT_TORQUE_NM_PER_KG[joint] * M``; or, with a :class:`ServoActuation`, one servo
@@ -90,6 +91,7 @@ JOINT_ARMATURE = dict(lumbar=0.02, hip=0.02, knee=0.01, ankle=0.01, shoulder=0.0
 
 
 FOOT_CONTACTS = ("heel_med", "heel_lat", "toe_med", "toe_lat")  # sphere geoms of each foot
+FOOT_SOLREF = (0.005, 1.0)  # s, damping ratio: stiff enough that landings stay within ~1 cm
 
 
 def foot_contact_geom_names(side: str) -> list[str]:
@@ -422,6 +424,7 @@ def _build_leg(model, sex: str, g: SegmentLengths, mass, side: str) -> None:
         geom.set_attributes(
             pos=[x, s * y * g.foot_width, z],
             size=[r],
+            solref=list(FOOT_SOLREF),
             contype=cv.FOOT_CONTYPE,
             conaffinity=cv.TERRAIN_CONTYPE,
         )

@@ -397,7 +397,7 @@ def _scratch_model(model: mujoco.MjModel) -> mujoco.MjModel:
 # --- dynamic filter: make the planned motion one the feet can carry ------------------------------
 FILTER_CUTOFF_RAD_S = 2.0  # pelvis shifts slower than this are suppressed (no drift), rad/s
 FILTER_ITERATIONS = 3
-FILTER_SHIFT_MAX_M = 0.08  # |pelvis shift| per axis is clipped here
+FILTER_SHIFT_MAX_M = 0.05  # |total pelvis shift| per axis is softly limited to this, m
 
 
 def shift_profile(
@@ -423,7 +423,7 @@ def shift_profile(
     return spsolve(A, b)
 
 
-def dynamic_filter(model, adr: Addresses, states, ff: FeedForward, dt: float):
+def dynamic_filter(model, adr: Addresses, states, ff: FeedForward, dt: float, prior=None):
     """States whose pelvis moves by the shift that removes the plan's residual force.
 
     The residual root force ``r`` (N, world) of ``ff`` is what no contact could supply: the
@@ -432,15 +432,19 @@ def dynamic_filter(model, adr: Addresses, states, ff: FeedForward, dt: float):
     shift (m, world), and the legs absorb it with damped least squares on each foot's
     Jacobian (position and orientation kept), so the feet stay on their footholds and swing
     paths (the joint change Gaussian-smoothed over ``SMOOTH_S``). Velocities and
-    accelerations follow by central differences.
-    Returns new (qpos, qvel, qacc, samples).
+    accelerations follow by central differences. ``prior`` (N, 3): the shift earlier passes
+    applied; the total is softly limited to ``FILTER_SHIFT_MAX_M`` (tanh) so that the legs'
+    linearised correction stays accurate and the thigh patterns stay the reference's.
+    Returns new (qpos, qvel, qacc, samples, this pass's shift (N, 3) m).
     """
     qpos, qvel, qacc, S = (np.array(x, copy=True) if i < 3 else x for i, x in enumerate(states))
     mass = float(model.body_mass.sum())
     shift = np.zeros((len(qpos), 3))
     for ax in range(2):  # horizontal only: a vertical shift meets the straight stance knee
         shift[:, ax] = shift_profile(-ff.residual[:, ax] / mass, dt)
-    shift = np.clip(shift, -FILTER_SHIFT_MAX_M, FILTER_SHIFT_MAX_M)
+    prior = np.zeros_like(shift) if prior is None else np.asarray(prior, float)
+    lim = FILTER_SHIFT_MAX_M
+    shift = lim * np.tanh((prior + shift) / lim) - prior
     d = mujoco.MjData(model)
     r, rd = adr.root_qpos, adr.root_dof
     names = cv.human_joint_names()

@@ -60,7 +60,7 @@ class EngineConfig:
     balance_omega: float = 3.0  # rad/s: pelvis position feedback bandwidth
     balance_zeta: float = 1.0
     balance_rot_omega: float = 5.0  # rad/s: pelvis orientation feedback bandwidth
-    balance_rot_axes: tuple[float, float, float] = (1.0, 1.0, 0.2)  # gain share about world
+    balance_rot_axes: tuple[float, float, float] = (0.6, 1.0, 0.2)  # gain share about world
     # x (roll), y (pitch), z (yaw): the stance hip's rotation servo and foot friction hold yaw
     balance: str = "plan"  # "plan": precomputed stance map; "online": live contact NNLS
     leg_share: float = 0.5  # "plan": fraction of the balance wrench the stance legs supply
@@ -142,7 +142,8 @@ class GaitEngine:
                              states=states)  # fmt: skip
         self.pelvis_shift = np.zeros((len(self.t_grid), 3))
         for _ in range(cfg.filter_iterations):  # the dynamic filter (see module doc)
-            *states, shift = dyn.dynamic_filter(m, self.adr, states, ff, self.dt_c)
+            *states, shift = dyn.dynamic_filter(m, self.adr, states, ff, self.dt_c,
+                                                self.pelvis_shift)  # fmt: skip
             self.pelvis_shift += shift
             ff = dyn.feedforward(m, self.adr, ref, sc.route, self.t_grid,
                                  body_height_m=self.height, states=states)  # fmt: skip
