@@ -397,7 +397,7 @@ def _scratch_model(model: mujoco.MjModel) -> mujoco.MjModel:
 # --- dynamic filter: make the planned motion one the feet can carry ------------------------------
 FILTER_CUTOFF_RAD_S = 2.0  # pelvis shifts slower than this are suppressed (no drift), rad/s
 FILTER_ITERATIONS = 3
-FILTER_SHIFT_MAX_M = 0.05  # |total pelvis shift| per axis is softly limited to this, m
+FILTER_SHIFT_MAX_M = 0.08  # |total pelvis shift| per axis is softly limited to this, m
 
 
 def shift_profile(

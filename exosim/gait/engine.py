@@ -60,7 +60,7 @@ class EngineConfig:
     balance_omega: float = 3.0  # rad/s: pelvis position feedback bandwidth
     balance_zeta: float = 1.0
     balance_rot_omega: float = 5.0  # rad/s: pelvis orientation feedback bandwidth
-    balance_rot_axes: tuple[float, float, float] = (0.6, 1.0, 0.2)  # gain share about world
+    balance_rot_axes: tuple[float, float, float] = (1.0, 1.0, 0.2)  # gain share about world
     # x (roll), y (pitch), z (yaw): the stance hip's rotation servo and foot friction hold yaw
     balance: str = "plan"  # "plan": precomputed stance map; "online": live contact NNLS
     leg_share: float = 0.5  # "plan": fraction of the balance wrench the stance legs supply
