@@ -25,6 +25,7 @@ import sys
 from pathlib import Path
 
 from exosim import conventions as cv
+from exosim.recordings import add_rerun_arguments
 
 import numpy as np
 
@@ -42,6 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     p.add_argument("--out", default="runs/walk", help="output folder (default runs/walk)")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout only")
+    add_rerun_arguments(p)
     p.set_defaults(func=run_walk_command)
     q = sub.add_parser(
         "plot-gait",
@@ -59,6 +61,7 @@ def run_walk_command(args: argparse.Namespace) -> int:
     from exosim.gait.engine import run_walk
     from exosim.gait.truth import derive, derived_arrays
     from exosim.io import write_json, write_npz
+    from exosim.recordings import recorder_from_args
     from exosim.scenario import load_scenario
     from exosim.subjects import get_subject
 
@@ -68,7 +71,12 @@ def run_walk_command(args: argparse.Namespace) -> int:
     seed = scenario.seed if args.seed is None else int(args.seed)
     progress, close = _progress(not args.json)
     try:
-        run = run_walk(scenario, seed=seed, progress=progress)
+        run = run_walk(
+            scenario,
+            seed=seed,
+            progress=progress,
+            recorder_factory=lambda world: recorder_from_args(world, args),
+        )
     finally:
         close()
     arrays = run.log.arrays()

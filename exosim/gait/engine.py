@@ -426,13 +426,14 @@ class WalkRun:
 
 
 def run_walk(scenario, seed: int | None = None, config: EngineConfig | None = None,
-             exo_command=None, progress=None) -> WalkRun:  # fmt: skip
+             exo_command=None, progress=None, recorder_factory=None) -> WalkRun:  # fmt: skip
     """Walk ``scenario`` (to the end of the route, ``duration_s``, or a fall) and record it.
 
     ``seed`` overrides the scenario's (reference, sensors). ``exo_command(engine, t)`` -> (2,)
     N m, + = flexion, gives the exo's command each control tick (default: zero, transparent;
     None is sent without exo). ``progress(sim_t, t_end)`` is called each tick (e.g. a bar).
     ``wall_s`` covers the stepping loop (not the reference and inverse-dynamics setup).
+    ``recorder_factory(world)`` -> a rerun recorder (``exosim.recordings``) fed each tick.
     """
     import time
 
@@ -442,10 +443,12 @@ def run_walk(scenario, seed: int | None = None, config: EngineConfig | None = No
 
     engine = GaitEngine(config=config, seed=seed)
     world = World(scenario, driver=engine)
+    rec = None
     try:
         obs = world.reset(seed=seed)
         truth = TruthRecorder(world, engine)
         log = RunLog()
+        rec = recorder_factory(world) if recorder_factory is not None else None
         t_max = scenario.duration_s if scenario.duration_s is not None else math.inf
         has_exo = world.exo_config is not None
         t_end = min(engine.reference.t_end, t_max)
@@ -457,9 +460,22 @@ def run_walk(scenario, seed: int | None = None, config: EngineConfig | None = No
             obs = world.step(cmd)
             truth.record(world, engine)
             log.add(obs, command_nm=cmd)
+            if rec is not None:
+                rec.log_tick(obs, extras=_rerun_extras(world, engine))
             if progress is not None:
                 progress(obs.t, t_end)
         wall = time.perf_counter() - wall0
     finally:
+        if rec is not None:
+            rec.close()
         world.close()
     return WalkRun(world, engine, log, truth, wall)
+
+
+def _rerun_extras(world, engine) -> dict[str, float]:
+    """This tick's walk signals for a rerun recording: true thigh angles, residual wrench."""
+    d, h = world.data, world.handles
+    out = {f"thigh/{s}/true_deg": math.degrees(h.thigh_angle(d, s)) for s in cv.SIDES}
+    out["residual/force_n"] = float(np.linalg.norm(engine.residual[:3]))
+    out["residual/torque_nm"] = float(np.linalg.norm(engine.residual[3:]))
+    return out

@@ -55,3 +55,18 @@ def test_bad_input_is_one_line_and_exit_2(argv, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"exosim {argv[0]}: error:")
+
+
+def test_walk_rerun_recording_holds_the_body_and_walk_signals(tmp_path):
+    from exosim.recordings.readback import read_recording
+
+    sc = tmp_path / "short.yaml"
+    sc.write_text(SHORT.replace("duration_s: 2.0", "duration_s: 1.0"))
+    rrd = tmp_path / "walk.rrd"
+    assert main(["walk", str(sc), "--out", str(tmp_path / "w"), "--json", "--rerun", str(rrd)]) == 0
+    got = read_recording(rrd)
+    for path, hz in (("world/body/human/capsules", 29.0), ("thigh/left/true_deg", 99.0),
+                     ("residual/force_n", 99.0), ("imu/left_thigh/gyro_dps", 99.0)):  # fmt: skip
+        assert path in got, sorted(got)
+        assert got[path].rate_hz >= hz
+    assert got["world/terrain/boxes"].static_rows >= 1
