@@ -294,12 +294,25 @@ def _merge(intervals) -> list:
 
 
 # --- the planner ---------------------------------------------------------------------------
+def _in_zones(p: np.ndarray, zones) -> np.ndarray:
+    """Boolean mask of ``p`` lying strictly inside one of the open intervals ``zones``."""
+    if not zones:
+        return np.zeros(p.shape, bool)
+    z = np.asarray(zones, float).reshape(-1, 2)
+    if np.all(z[1:, 0] > z[:-1, 1]) and np.all(z[:, 1] >= z[:, 0]):  # sorted, disjoint
+        i = np.searchsorted(z[:, 0], p, side="left") - 1  # last zone with lo < p
+        ok = i >= 0
+        return ok & (p < z[np.maximum(i, 0), 1])
+    return ((p[..., None] > z[:, 0]) & (p[..., None] < z[:, 1])).any(-1)
+
+
 def _choose_step(x, anchor, L, zones, cap):
     """Next step length from reference x towards the fixed foothold ``anchor``, m.
 
     Minimises the squared relative deviation from ``L`` of this step plus the evenly spread
     remaining steps to the anchor, with every foothold outside the forbidden ``zones``. Far
     from the anchor this is the nominal step; the last few steps absorb the remainder.
+    (Vectorised over the candidate steps and remaining step counts; first minimum wins.)
     """
     D = anchor - x
     if D <= 1e-9:
@@ -309,31 +322,39 @@ def _choose_step(x, anchor, L, zones, cap):
     grid = np.concatenate(
         [grid, [D / k for k in range(1, kmax + 1) if 0.5 * L <= D / k <= 1.45 * L]]
     )
-    best, best_cost = None, math.inf
-    for s in grid:
-        if s > D + 1e-9:
-            continue
-        xn = x + s
-        if any(lo < xn < hi for lo, hi in zones) and abs(xn - anchor) > 1e-9:
-            continue
-        rest = D - s
-        cost = (s / L - 1.0) ** 2
-        if rest > 1e-6:
-            fut = math.inf
-            for k in range(max(1, int(rest / (1.45 * L))), int(rest / (0.5 * L)) + 2):
-                sk = rest / k
-                c = k * (sk / L - 1.0) ** 2
-                pos = x + s + sk * np.arange(1, k)
-                if any(((pos > lo) & (pos < hi)).any() for lo, hi in zones):
-                    c += 0.5  # a later foothold would hit an edge: allowed only if unavoidable
-                fut = min(fut, c)
-            # only the next few steps weigh: far-away remainders are absorbed later anyway
-            cost += fut / max(1.0, (rest / L) / 3.0) ** 2
-        if cost < best_cost:
-            best, best_cost = float(s), cost
-    if best is None:
+    xn = x + grid
+    ok = grid <= D + 1e-9
+    ok &= ~(_in_zones(xn, zones) & (np.abs(xn - anchor) > 1e-9))
+    s = grid[ok]
+    if not len(s):
         raise TerrainError(f"no admissible footstep from x={x:.3f} m towards {anchor:.3f} m")
-    return best
+    rest = D - s
+    cost = (s / L - 1.0) ** 2
+    far = rest > 1e-6
+    if far.any():
+        sf, rf = s[far], rest[far]
+        k_lo = np.maximum(1, (rf / (1.45 * L)).astype(int))
+        k_hi = (rf / (0.5 * L)).astype(int) + 1  # inclusive
+        fut = np.full(len(sf), math.inf)
+        ks = np.arange(1, int(k_hi.max()) + 1)
+        # chunks over the candidates keep the (candidate, k, j) position array small
+        step = max(1, int(2e6 // max(1, len(ks) * max(1, len(ks) - 1))))
+        for a in range(0, len(sf), step):
+            b = min(a + step, len(sf))
+            r_, base = rf[a:b, None], (x + sf[a:b])[:, None]
+            sk = r_ / ks  # (c, K)
+            c = ks * (sk / L - 1.0) ** 2
+            valid = (ks >= k_lo[a:b, None]) & (ks <= k_hi[a:b, None])
+            if len(ks) > 1:
+                j = np.arange(1, len(ks))
+                pos = base[:, :, None] + sk[:, :, None] * j  # (c, K, J)
+                hit = (_in_zones(pos, zones) & (j < ks[:, None])).any(-1)
+                c = c + np.where(hit, 0.5, 0.0)  # a later foothold on an edge: if unavoidable
+            fut[a:b] = np.where(valid, c, math.inf).min(1)
+        # only the next few steps weigh: far-away remainders are absorbed later anyway
+        den = np.maximum(1.0, (rf / L) / 3.0) ** 2
+        cost[far] = cost[far] + fut / den
+    return float(s[int(np.argmin(cost))])
 
 
 def plan_footsteps(route, subject: Subject, rng: np.random.Generator) -> FootstepPlan:

@@ -3,6 +3,7 @@ the literature bands of shared/reference/gait.md, not against the planner's inte
 
 from __future__ import annotations
 
+from exosim.errors import TerrainError
 from exosim.gait import plan_footsteps
 from exosim.gait.templates import THIGH_BANDS, template_for
 from exosim.subjects import get_subject
@@ -202,3 +203,54 @@ def test_leg_geometry_is_de_leva():
     assert geo.foot_length == pytest.approx(0.152 * h)
     assert geo.heel_back + geo.toe_fwd == pytest.approx(geo.foot_length)
     assert geo.contact_inset == pytest.approx(0.011 * h)
+
+
+def _choose_step_loop(x, anchor, L, zones, cap):
+    """The step choice written as plain loops (the rule of ``footsteps._choose_step``, one
+    candidate and one remaining step count at a time), the vectorised planner's reference."""
+    import math
+
+    D = anchor - x
+    if D <= 1e-9:
+        return 0.0
+    kmax = max(1, int(D / (0.55 * L)) + 1)
+    grid = list(np.arange(0.55 * L, min(cap, 1.4 * L, D) + 1e-9, 0.004))
+    grid += [D / k for k in range(1, kmax + 1) if 0.5 * L <= D / k <= 1.45 * L]
+    best, best_cost = None, math.inf
+    for s in grid:
+        xn = x + s
+        if s > D + 1e-9 or (any(lo < xn < hi for lo, hi in zones) and abs(xn - anchor) > 1e-9):
+            continue
+        rest = D - s
+        cost = (s / L - 1.0) ** 2
+        if rest > 1e-6:
+            fut = math.inf
+            for k in range(max(1, int(rest / (1.45 * L))), int(rest / (0.5 * L)) + 2):
+                sk = rest / k
+                c = k * (sk / L - 1.0) ** 2
+                pos = x + s + sk * np.arange(1, k)
+                if any(((pos > lo) & (pos < hi)).any() for lo, hi in zones):
+                    c += 0.5
+                fut = min(fut, c)
+            cost += fut / max(1.0, (rest / L) / 3.0) ** 2
+        if cost < best_cost:
+            best, best_cost = float(s), cost
+    return best
+
+
+def test_vectorised_step_choice_equals_the_loop_rule():
+    from exosim.gait import footsteps as fp
+
+    rng = np.random.default_rng(11)
+    for _ in range(150):
+        x, L = rng.uniform(-1, 5), rng.uniform(0.25, 0.9)
+        anchor = x + rng.uniform(0.0, 10.0)
+        cs = np.sort(rng.uniform(x, anchor + 1, rng.integers(0, 10)))
+        zones = fp._merge([(c - rng.uniform(0.05, 0.3), c + rng.uniform(0.02, 0.1)) for c in cs])
+        cap = rng.uniform(0.3, 1.5)
+        want = _choose_step_loop(x, anchor, L, zones, cap)
+        if want is None:
+            with pytest.raises(TerrainError):
+                fp._choose_step(x, anchor, L, zones, cap)
+        else:
+            assert fp._choose_step(x, anchor, L, zones, cap) == want
