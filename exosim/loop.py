@@ -349,6 +349,7 @@ def run_closed_loop(
         raise ConfigError(f"{scenario.source}: the closed loop needs an exo (exo: none given)")
     engine = GaitEngine(seed=seed)
     world = World(scenario, driver=engine)
+    rec = None
     rows: dict[str, list] = {
         k: []
         for k in (

@@ -43,7 +43,9 @@ from forecaster.preprocess import (
     unit_to_angle,
 )
 
-WEIGHTS_DIR = Path(__file__).parent / "weights"  # bundled checkpoints: <model>-<config>.pt
+# Bundled checkpoints, <model>-<config>.pt: models/checkpoints/ of the repository (the
+# issue's place for the default forecaster, with its model card).
+WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "models" / "checkpoints"
 DEFAULT_CONFIG = "small"
 
 
@@ -260,10 +262,11 @@ def load_forecaster(
 ) -> Forecaster:
     """The forecaster called ``name`` (``family[:config]``), weights from ``checkpoint``.
 
-    Without a checkpoint a learned model uses the bundled ``weights/<family>-<config>.pt``;
-    if there is none, ``untrained=True`` gives freshly initialised weights (seed 0, for
-    plumbing tests), else ``CheckpointError``. ``compile=True`` runs learned models through
-    ``torch.compile`` (see ``NeuralForecaster``; worth it for the paper config).
+    Without a checkpoint a learned model uses the bundled
+    ``models/checkpoints/<family>-<config>.pt``; if there is none, ``untrained=True`` gives
+    freshly initialised weights (seed 0, for plumbing tests), else ``CheckpointError``.
+    ``compile=True`` runs learned models through ``torch.compile`` (see
+    ``NeuralForecaster``; worth it for the paper config).
     """
     family = name.split(":", 1)[0]
     if family not in _REGISTRY:

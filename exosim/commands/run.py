@@ -21,12 +21,18 @@ from exosim.io import write_json, write_npz
 from exosim.recordings import add_rerun_arguments
 
 DEFAULT_SCENARIO = "route"
-BUNDLED = Path(__file__).resolve().parents[2] / "models" / "checkpoints" / "sftik-small.pt"
+
+
+def _bundled() -> Path:
+    from forecaster.registry import WEIGHTS_DIR
+
+    return WEIGHTS_DIR / "sftik-small.pt"
 
 
 def default_forecaster() -> tuple[str, str | None]:
     """The bundled SFTIK checkpoint if there is one, else the gait engine's oracle."""
-    return ("sftik:small", str(BUNDLED)) if BUNDLED.is_file() else ("oracle", None)
+    bundled = _bundled()
+    return ("sftik:small", str(bundled)) if bundled.is_file() else ("oracle", None)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
