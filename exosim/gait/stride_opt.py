@@ -52,8 +52,11 @@ class SmoothConfig:
     w_amp: float = 0.0  # per-footstep thigh amplitude (1 + a) prior, per a^2 (0 = no scaling)
     w_off: float = 0.0  # per-footstep thigh offset prior, per rad^2
     knee_floor_deg: float = 5.0  # while walking; quiet standing uses the standing knee
-    max_iter: int = 200
+    max_iter: int = 100
     tol: float = 1e-6
+    window_knots: int = 60  # knots per receding window (0: one NLP over the whole walk)
+    window_advance: int = 40  # knots accepted per window
+    window_fixed: int = 3  # leading knots of a window held at the previous window's values
 
 
 @dataclass(frozen=True)
@@ -171,8 +174,15 @@ def smooth_walk(
     cfg: SmoothConfig = SmoothConfig(),  # noqa: B008  (frozen)
     max_solves: int = 3,
 ) -> WalkSolution:
-    """Solve the walk's NLP from ``init`` (knot values); see the module docstring."""
+    """Solve the walk's NLP from ``init`` (knot values); see the module docstring. Walks longer
+    than ``cfg.window_knots`` knots are solved in receding windows
+    (:func:`exosim.gait.stride_window.smooth_walk_windows`)."""
     import casadi as ca
+
+    if 0 < cfg.window_knots < len(prob.t):
+        from exosim.gait.stride_window import smooth_walk_windows
+
+        return smooth_walk_windows(prob, init, cfg, max_solves)
 
     sides = tuple(prob.stance)
     n = len(prob.t)
@@ -183,7 +193,7 @@ def smooth_walk(
     ns = prob.n_steps
     P = len(prob.sole)
 
-    X = ca.MX.sym("x", NV * n + 4 * ns)
+    X = ca.SX.sym("x", NV * n + 4 * ns)  # SX: a scalar graph, cheap to differentiate
     V = ca.reshape(X[: NV * n], NV, n)  # column k: knot k
     HO = ca.DM(np.vstack([prob.hip_off[s].T for s in sides]))  # (4, n)
     ank, zs = _knot_function(prob.thigh_len, prob.shank_len, prob.sole).map(n)(V, HO)

@@ -28,10 +28,8 @@ def test_second_difference_is_exact_on_a_quadratic():
     np.testing.assert_allclose(so._second_diff_matrix(t) @ x, 6.0, rtol=1e-9)
 
 
-def test_standing_problem_keeps_the_feet_and_the_knee_floor():
-    L1, L2 = 0.42, 0.42
-    t = np.linspace(0.0, 1.0, 21)
-    n = len(t)
+def _standing_problem(n: int, L1: float = 0.42, L2: float = 0.42):
+    t = np.linspace(0.0, (n - 1) * 0.05, n)
     sides = ("left", "right")
     ank = np.tile([0.05, 0.0], (n, 1))  # both ankles 5 cm ahead of the pelvis, on z = 0
     zeros = np.zeros(n)
@@ -63,9 +61,22 @@ def test_standing_problem_keeps_the_feet_and_the_knee_floor():
         zeros, np.full(n, 0.8), per_side(zeros), per_side(np.full(n, 0.2)), per_side(zeros),
         per_side(np.zeros(1)), per_side(np.zeros(1)), 0, "guess",
     )  # fmt: skip
-    sol = so.smooth_walk(prob, init)
+    return prob, init
+
+
+@pytest.mark.parametrize(
+    "n, cfg",
+    [
+        (21, so.SmoothConfig()),  # one NLP over the whole problem
+        (75, so.SmoothConfig(window_knots=20, window_advance=12)),  # receding windows
+    ],
+)
+def test_standing_problem_keeps_the_feet_and_the_knee_floor(n, cfg):
+    L1, L2 = 0.42, 0.42
+    prob, init = _standing_problem(n, L1, L2)
+    sol = so.smooth_walk(prob, init, cfg)
     assert sol.status == "Solve_Succeeded"
-    for s in sides:
+    for s in ("left", "right"):
         th, kn = sol.th[s], sol.kn[s]
         ax = sol.px + L1 * np.sin(th) + L2 * np.sin(th - kn)
         az = sol.pz - L1 * np.cos(th) - L2 * np.cos(th - kn)
@@ -74,3 +85,6 @@ def test_standing_problem_keeps_the_feet_and_the_knee_floor():
         assert kn.min() >= math.radians(5.0) - 1e-6
     # the pelvis sits where the legs' knee is a compromise: below full reach
     assert sol.pz.max() < math.hypot(L1 + L2, 0.05)
+    # nothing in the problem changes with time: the optimum is constant, so no window seam
+    # may show (a step or kink of the pelvis where one window hands over to the next)
+    assert np.ptp(sol.pz) < 1e-4 and np.ptp(sol.px) < 1e-4
