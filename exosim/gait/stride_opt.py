@@ -51,6 +51,9 @@ class SmoothConfig:
     w_foot_acc: float = 2e-5  # ankle accelerations (world x, z; no kink at contact/toe off)
     w_amp: float = 0.0  # per-footstep thigh amplitude (1 + a) prior, per a^2 (0 = no scaling)
     w_off: float = 0.0  # per-footstep thigh offset prior, per rad^2
+    w_thigh_mhe: float = 12.0  # extra thigh weight (multiple of w_thigh) about each planned MHE
+    mhe_width_s: float = 0.06  # its Gaussian half-width, s
+    w_thigh_mhe_sd: float = 100.0  # the same on stair descent (< 0: w_thigh_mhe)
     knee_floor_deg: float = 5.0  # while walking; quiet standing uses the standing knee
     max_iter: int = 100
     tol: float = 1e-6
@@ -94,6 +97,7 @@ class WalkProblem:
     shank_len: float
     ankle_ext: dict | None = None  # (n, 2): swing knots next to contact/toe off held on the
     pitch_ext: dict | None = None  # stance path's tangent (C1 at the events); NaN elsewhere
+    thigh_w: dict | None = None  # (n,) per-knot multiplier of the thigh tracking weight
 
 
 @dataclass(frozen=True)
@@ -248,7 +252,8 @@ def smooth_walk(
         So = ca.DM(sp.csc_matrix((np.concatenate([ws[:, 0], ws[:, 1]]), (rows, cols)),
                                  shape=(n, ns)))  # fmt: skip
         target = ca.DM(prob.thigh[s]) + ca.mtimes(Sa, a_s) + ca.mtimes(So, o_s)
-        f += cfg.w_thigh * ca.sumsqr(WQ * (th - target))
+        tw = 1.0 if prob.thigh_w is None else ca.DM(np.sqrt(prob.thigh_w[s]))
+        f += cfg.w_thigh * ca.sumsqr(tw * WQ * (th - target))
         f += cfg.w_knee * ca.sumsqr(WQ * (kn - ca.DM(prob.knee[s])))
         f += cfg.w_ankle * ca.sumsqr(WQ * (be - th + kn - ca.DM(prob.ankle_df[s])))
         for v, w in ((th, cfg.w_joint_acc), (kn, cfg.w_joint_acc), (be, cfg.w_pitch_acc)):
@@ -389,7 +394,7 @@ def solve_reference_legs(
     )
     fields = {k: {} for k in ("hip_off", "stance", "ankle", "pitch", "thigh", "knee",
                               "ankle_df", "step_id", "step_w", "thigh_mean", "clear", "ankle_ext",
-                              "pitch_ext")}  # fmt: skip
+                              "pitch_ext", "thigh_w")}  # fmt: skip
     init = {k: {} for k in ("th", "kn", "be", "amp", "off")}
     px0, pz0 = np.interp(tk, t, px), np.interp(tk, t, pz)
     n_steps = max(len(legs[s].steps) for s in sides)
@@ -446,6 +451,16 @@ def solve_reference_legs(
                 b_ext[kk] = pb[0] + (pb[1] - pb[0]) / eps * dt_
                 clear[kk] = 0.0
         fields["ankle_ext"][s], fields["pitch_ext"][s] = a_ext, b_ext
+        tw = np.ones(n)
+        for f in leg.steps:
+            w_m = (
+                cfg.w_thigh_mhe_sd
+                if f.label == "SD" and cfg.w_thigh_mhe_sd >= 0
+                else cfg.w_thigh_mhe
+            )
+            if w_m > 0 and math.isfinite(f.t_mhe):
+                tw += w_m * np.exp(-(((tk - f.t_mhe) / cfg.mhe_width_s) ** 2))
+        fields["thigh_w"][s] = tw
         ho = np.column_stack(
             [np.interp(tk, t, hip_off[s][:, 0]), np.interp(tk, t, hip_off[s][:, 2])]
         )

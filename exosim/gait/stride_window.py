@@ -37,6 +37,7 @@ class _WindowNLP:
         names = [("d2", 3 * (W - 2)), ("wq", W), ("wa", W - 2), ("ho", 4 * W)]
         for k in range(2):
             names += [(f"tg{k}", 4 * W), (f"ca{k}", W * SLOTS), (f"co{k}", W * SLOTS)]
+            names += [(f"tw{k}", W)]  # sqrt of the per-knot thigh weight multiplier
         self.layout, o = {}, 0
         for nm, ln in names:
             self.layout[nm] = (o, ln)
@@ -70,7 +71,7 @@ class _WindowNLP:
                 + ca.mtimes(par(f"ca{k}", (W, SLOTS)), a_s)
                 + ca.mtimes(par(f"co{k}", (W, SLOTS)), o_s)
             )
-            f += cfg.w_thigh * ca.sumsqr(wq * (th - target))
+            f += cfg.w_thigh * ca.sumsqr(par(f"tw{k}") * wq * (th - target))
             f += cfg.w_knee * ca.sumsqr(wq * (kn - tg[:, 2]))
             f += cfg.w_ankle * ca.sumsqr(wq * (be - th + kn - tg[:, 3]))
             f += cfg.w_joint_acc * (ca.sumsqr(acc(th)) + ca.sumsqr(acc(kn)))
@@ -190,6 +191,7 @@ def smooth_walk_windows(prob: WalkProblem, init: WalkSolution, cfg, max_solves: 
                 )
                 CA[:, j], CO[:, j] = wj * dev[s][sl], wj
                 x0[o + j], x0[o + SLOTS + j] = amp[s][sid], off[s][sid]
+            put(f"tw{k}", np.sqrt(prob.thigh_w[s][sl]) if prob.thigh_w is not None else np.ones(W))
             put(f"ca{k}", CA)
             put(f"co{k}", CO)
             free_a = np.arange(SLOTS) < len(used)
