@@ -53,6 +53,8 @@ class SmoothConfig:
     w_off: float = 0.0  # per-footstep thigh offset prior, per rad^2
     w_thigh_mhe: float = 12.0  # extra thigh weight (multiple of w_thigh) about each planned MHE
     mhe_width_s: float = 0.06  # its Gaussian half-width, s
+    land_taper_sd: float = 0.5  # swing fraction over which stair-descent clearance ends
+    relax_heights: bool = True  # windows: terrain heights re-read at each solve, never kept
     w_thigh_mhe_sd: float = 100.0  # the same on stair descent (< 0: w_thigh_mhe)
     knee_floor_deg: float = 5.0  # while walking; quiet standing uses the standing knee
     max_iter: int = 100
@@ -429,7 +431,8 @@ def solve_reference_legs(
                 means[m, 0], means[m, 1] = mean_of[j], mean_of[j + 1]
                 stairs = f.label in ("SA", "SD") or nxt.label in ("SA", "SD")
                 c0 = STAIR_CLEARANCE_M if stairs else LEVEL_CLEARANCE_M
-                taper = np.clip(np.minimum(u / 0.25, (1 - u) / 0.12), 0, 1)
+                w_land = cfg.land_taper_sd if nxt.label == "SD" else 0.12
+                taper = np.clip(np.minimum(u / 0.25, (1 - u) / w_land), 0, 1)
                 cl = c0 * taper
                 cl[(u < 0.03) | (u > 0.97)] = -1.0
                 clear[m] = np.where(cl >= 0, cl + r, 0.0)

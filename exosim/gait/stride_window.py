@@ -109,6 +109,7 @@ def _d2_coeffs(t: np.ndarray) -> np.ndarray:
 
 
 def smooth_walk_windows(prob: WalkProblem, init: WalkSolution, cfg, max_solves: int = 3):
+    relax = cfg.relax_heights
     """Solve the walk NLP window by window (see the module docstring); returns the knot
     values as :class:`~exosim.gait.stride_opt.WalkSolution` (``solves``: total NLP solves)."""
     sides = tuple(prob.stance)
@@ -220,7 +221,8 @@ def smooth_walk_windows(prob: WalkProblem, init: WalkSolution, cfg, max_solves: 
                 for q in range(P):
                     r = 4 * W + (k * P + q) * W + np.flatnonzero(act)
                     need = ground(xs[q][act]) + cw[act]
-                    need = np.maximum(need, seen.get((k, q), np.full(W, -np.inf))[act])
+                    if not relax:
+                        need = np.maximum(need, seen.get((k, q), np.full(W, -np.inf))[act])
                     if solves and status != "not run":
                         zq = _sole_z(prob, xw, W, k, q, sides, sl)
                         worst = max(worst, float(np.max(need - zq[act], initial=0.0)))
