@@ -156,11 +156,18 @@ class StrideConfig:
     initial_stride_s: float = 1.1  # before the first stride is measured (level walking)
     min_stride_s: float = 0.5  # stride times outside [min, max] are ignored (missed MHE ...)
     max_stride_s: float = 3.0
+    # the first strides measured of a walk from standing (gait initiation: the first MHE is
+    # the standing stance's) run ~20 % short of the steady stride: not used for the mean
+    skip_first_strides: int = 1
     mhe: MheConfig = field(default_factory=MheConfig)
 
     def __post_init__(self) -> None:
         if self.n_strides < 1:
             raise ControllerConfigError(f"n_strides must be >= 1, got {self.n_strides!r}")
+        if self.skip_first_strides < 0:
+            raise ControllerConfigError(
+                f"skip_first_strides must be >= 0, got {self.skip_first_strides!r}"
+            )
         if not (0 < self.min_stride_s <= self.initial_stride_s <= self.max_stride_s):
             raise ControllerConfigError(
                 "need 0 < min_stride_s <= initial_stride_s <= max_stride_s, got "
@@ -180,6 +187,7 @@ class StrideTimer:
         self.detector.reset()
         self.last_mhe_t: float | None = None
         self.strides: deque[float] = deque(maxlen=self.config.n_strides)
+        self.n_measured = 0  # stride times measured, skipped ones included
 
     @property
     def stride_time_s(self) -> float:
@@ -211,7 +219,9 @@ class StrideTimer:
             if self.last_mhe_t is not None:
                 dt = event.t - self.last_mhe_t
                 if self.config.min_stride_s <= dt <= self.config.max_stride_s:
-                    self.strides.append(dt)
+                    self.n_measured += 1
+                    if self.n_measured > self.config.skip_first_strides:
+                        self.strides.append(dt)
             self.last_mhe_t = event.t
         return event
 

@@ -16,7 +16,16 @@ confirmed at the first sample where all hold:
   (median of the last three) after the previous MHE, and at least ``min_stride_s``
   (against double detections in a noisy trough);
 - rise: the filtered angle has risen ``hysteresis_deg`` above the candidate, or it has
-  risen ``rise_deg`` (and is still rising) and no lower sample came for ``confirm_s``.
+  risen ``rise_deg`` (and is still rising) and no lower sample came for ``confirm_s``;
+- extension: the candidate is at most ``max_angle_deg`` (the thigh from vertical; an MHE
+  is at most ~+10 deg even in stair descent, ``shared/reference/gait.md``). Without it a
+  wiggle in a large swing (the first step from standing reaches ~45 deg of flexion and
+  dips ~1 deg on the way down) passes prominence and rise and is taken for an MHE;
+- depth: the candidate lies in the lower ``max_height_frac`` of the range from the last
+  MHE's angle (before the first MHE: the lowest filtered angle so far) to the peak: a
+  wiggle just after the swing's peak flexion (late swing) is no MHE even when its
+  prominence over the peak reaches ``min_prominence_deg``. 0.6 keeps a stair-descent MHE
+  (+6..+10 deg) after a level stride (MHE -16, peak +30) with a margin.
 
 A candidate that could not be confirmed (refractory) is dropped once the angle has risen
 ``min_prominence_deg`` above it: the search for the next peak starts again there.
@@ -59,6 +68,8 @@ class MheConfig:
     confirm_s: float = 0.02  # a minimum that held this long (and rose rise_deg) is confirmed
     min_stride_s: float = 0.5  # no two MHEs of one leg closer than this (cadence < 120/min)
     refractory_frac: float = 0.6  # nor closer than this fraction of the recent stride time
+    max_angle_deg: float = 25.0  # no MHE above this thigh angle (flexed), deg
+    max_height_frac: float = 0.6  # no MHE above this fraction from the last MHE to the peak
 
     def __post_init__(self) -> None:
         for name in ("rate_hz", "cutoff_hz", "min_prominence_deg", "confirm_s", "min_stride_s"):
@@ -76,6 +87,10 @@ class MheConfig:
             raise ValueError(
                 f"MheConfig needs 0 <= rise_deg <= hysteresis_deg, got {self.rise_deg!r} and "
                 f"{self.hysteresis_deg!r}"
+            )
+        if not 0 < self.max_height_frac <= 1:
+            raise ValueError(
+                f"MheConfig.max_height_frac must be in (0, 1], got {self.max_height_frac!r}"
             )
         if not 0 <= self.refractory_frac < 1:
             raise ValueError(
@@ -134,6 +149,7 @@ class OnlineMheDetector:
         self._peak = -math.inf  # highest filtered value since the last MHE
         self._cand: tuple[int, float, float] | None = None  # (index, t, value) after the peak
         self._prev_y = math.nan
+        self._low = math.inf  # lowest filtered value before the first MHE
         self.filtered_deg = math.nan  # the latest filtered angle, deg
         self.events: list[MheEvent] = []
 
@@ -153,6 +169,7 @@ class OnlineMheDetector:
         i = self._n
         self._n += 1
         self.filtered_deg = y
+        self._low = min(self._low, y)
         event = None
         if y > self._peak:
             self._peak, self._cand = y, None
@@ -175,7 +192,10 @@ class OnlineMheDetector:
     def _confirms(self, t: float, y: float) -> bool:
         c = self.config
         _, ct, cy = self._cand
-        if self._peak - cy < c.min_prominence_deg:
+        if self._peak - cy < c.min_prominence_deg or cy > c.max_angle_deg:
+            return False
+        low = self._last.angle_deg if self._last is not None else self._low
+        if cy - low > c.max_height_frac * (self._peak - low):
             return False
         if self._last is not None and ct - self._last.t < self.refractory_s:
             return False
