@@ -188,6 +188,7 @@ class StrideTimer:
         self.last_mhe_t: float | None = None
         self.strides: deque[float] = deque(maxlen=self.config.n_strides)
         self.n_measured = 0  # stride times measured, skipped ones included
+        self.n_mhe = 0  # MHE events seen
 
     @property
     def stride_time_s(self) -> float:
@@ -216,6 +217,7 @@ class StrideTimer:
             t_mhe = float(t) if mhe_event is True else float(mhe_event)
             event = MheEvent(index=-1, t=t_mhe, angle_deg=sample.angle_deg, t_confirmed=float(t))
         if event is not None:
+            self.n_mhe += 1
             if self.last_mhe_t is not None:
                 dt = event.t - self.last_mhe_t
                 if self.config.min_stride_s <= dt <= self.config.max_stride_s:
@@ -224,6 +226,13 @@ class StrideTimer:
                         self.strides.append(dt)
             self.last_mhe_t = event.t
         return event
+
+
+def warmup_estimate(timer: StrideTimer, t: float, event: MheEvent | None) -> PhaseEstimate:
+    """The time-based phase of ``timer`` (confidence 0.5): what a learning estimator returns
+    while it warms up (its offset, frequency, normalisation are not learned yet)."""
+    T = timer.stride_time_s
+    return PhaseEstimate(time_based_phase(t - timer.last_mhe_t, T), T, 0.5, event)
 
 
 # --- (a) time-based ----------------------------------------------------------------------------
@@ -270,7 +279,10 @@ class OscillatorConfig:
     eta: float = 2.0  # amplitude learning rate, 1/s
     min_amplitude_deg: float = 5.0
     substep_s: float = 0.0025  # Euler sub-step (the input arrives at 100 Hz)
-    offset_weight: float = 0.3  # how fast the MHE offset follows each new MHE
+    offset_weight: float = 1.0  # how fast the MHE offset follows each new MHE (1: re-anchored)
+    # until this many MHEs are seen, the time-based phase is returned (the oscillator's
+    # frequency and offset take a few strides to settle: ~10-20 % RMSE on a short walk)
+    warmup_mhe: int = 3
     omega_bounds_hz: tuple[float, float] = (0.3, 1.6)  # stride frequency limits
     stride: StrideConfig = StrideConfig()
 
@@ -353,6 +365,8 @@ class AdaptiveOscillatorPhase:
             self.offset = at_mhe if self.offset is None else circular_blend(self.offset, at_mhe, w)
         if self.offset is None:
             return PhaseEstimate(0.0, T, 0.0, event)
+        if self.timer.n_mhe < self.config.warmup_mhe:
+            return warmup_estimate(self.timer, t, event)
         conf = min(1.0, max(0.0, 1.0 - math.sqrt(self._res2)))
         return PhaseEstimate(min((raw - self.offset) % 1.0, PHASE_MAX), T, conf, event)
 
@@ -374,6 +388,7 @@ class PortraitConfig:
     min_scale_dps: float = 20.0  # floor of the rate scale, deg/s
     linearise: bool = True
     table_bins: int = 40
+    warmup_mhe: int = 3  # the time-based phase until this many MHEs (one finished stride)
     stride: StrideConfig = StrideConfig()
 
     def __post_init__(self) -> None:
@@ -505,6 +520,8 @@ class PhasePortraitPhase:
             self.offset = at_mhe if self.offset is None else circular_blend(self.offset, at_mhe, w)
         if self.offset is None:
             return PhaseEstimate(0.0, T, 0.0, event)
+        if self.timer.n_mhe < c.warmup_mhe:
+            return warmup_estimate(self.timer, t, event)
         phase = self._corrected(raw) if self.table is not None else (raw - self.offset) % 1.0
         radius = math.hypot((th - tc) / ts, (om - wc) / ws)
         return PhaseEstimate(min(phase, PHASE_MAX), T, min(1.0, radius), event)
