@@ -159,6 +159,11 @@ class StrideConfig:
     # the first strides measured of a walk from standing (gait initiation: the first MHE is
     # the standing stance's) run ~20 % short of the steady stride: not used for the mean
     skip_first_strides: int = 1
+    # an online detector confirms the first trough of a double trough (ramp descent: a
+    # trough, a rise of < 1 deg, a deeper trough ~0.15 s later); a sample this far below
+    # the confirmed MHE's angle within ``revise_frac`` of a stride after it moves the MHE
+    revise_margin_deg: float = 1.0
+    revise_frac: float = 0.25
     mhe: MheConfig = field(default_factory=MheConfig)
 
     def __post_init__(self) -> None:
@@ -189,6 +194,10 @@ class StrideTimer:
         self.strides: deque[float] = deque(maxlen=self.config.n_strides)
         self.n_measured = 0  # stride times measured, skipped ones included
         self.n_mhe = 0  # MHE events seen
+        self._trough: float | None = None  # lowest angle since the last MHE (revision window)
+        self._appended = False  # whether the last MHE's stride time went into ``strides``
+        self._moved = False  # whether the last MHE was moved to a deeper minimum
+        self._window_end = -math.inf  # end of the last MHE's revision window, s
 
     @property
     def stride_time_s(self) -> float:
@@ -218,14 +227,32 @@ class StrideTimer:
             event = MheEvent(index=-1, t=t_mhe, angle_deg=sample.angle_deg, t_confirmed=float(t))
         if event is not None:
             self.n_mhe += 1
+            self._appended = False
             if self.last_mhe_t is not None:
                 dt = event.t - self.last_mhe_t
                 if self.config.min_stride_s <= dt <= self.config.max_stride_s:
                     self.n_measured += 1
                     if self.n_measured > self.config.skip_first_strides:
                         self.strides.append(dt)
+                        self._appended = True
             self.last_mhe_t = event.t
+            self._trough = min(float(sample.angle_deg), float(event.angle_deg))
+            self._moved = False
+            self._window_end = event.t + self.config.revise_frac * self.stride_time_s
+        elif self._trough is not None:
+            self._revise(float(t), float(sample.angle_deg))
         return event
+
+    def _revise(self, t: float, angle: float) -> None:
+        """Move the last MHE to a deeper minimum found shortly after it (see StrideConfig)."""
+        if t > self._window_end:
+            self._trough = None
+            return
+        if angle < self._trough - (0.0 if self._moved else self.config.revise_margin_deg):
+            shift = t - self.last_mhe_t
+            self.last_mhe_t, self._trough, self._moved = t, angle, True
+            if self._appended:
+                self.strides[-1] += shift
 
 
 def warmup_estimate(timer: StrideTimer, t: float, event: MheEvent | None) -> PhaseEstimate:
