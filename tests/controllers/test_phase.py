@@ -166,3 +166,50 @@ def test_synthetic_cycle_matches_the_reference_hip_range():
     v = hip_cycle()(np.linspace(0, 1, 1001))
     assert v.min() == pytest.approx(-14.1, abs=0.3) and v.max() == pytest.approx(28.9, abs=0.5)
     assert np.argmin(v) == 0
+
+
+def _timer_feed(est, events, t_end, angle=lambda t: 0.0):
+    """Feed ``est`` at 100 Hz with MHEs at ``events`` (s); return the last estimate."""
+    ev = {round(x * 100) for x in events}
+    e = None
+    for i in range(1, round(t_end * 100) + 1):
+        t = i / 100
+        e = est.update(ThighSample(t, angle(t), 0.0), t, i in ev)
+    return e
+
+
+def test_the_gait_initiation_stride_is_not_in_the_stride_time():
+    # MHEs at 1.0 (standing start), 1.8 (a 0.8 s first stride), 2.9, 4.0 (1.1 s strides)
+    est = TimeBasedPhase(StrideConfig(n_strides=3))
+    e = _timer_feed(est, [1.0, 1.8], 2.3)
+    assert e.stride_time_s == pytest.approx(1.1)  # the initial guess, not 0.8
+    e = _timer_feed(est, [2.9, 4.0], 4.55)
+    assert e.stride_time_s == pytest.approx(1.1)
+    assert e.phase == pytest.approx(0.55 / 1.1, abs=1e-9)
+    keep = TimeBasedPhase(StrideConfig(n_strides=3, skip_first_strides=0))
+    assert _timer_feed(keep, [1.0, 1.8], 2.3).stride_time_s == pytest.approx(0.8)
+
+
+def test_a_deeper_minimum_just_after_an_mhe_moves_it():
+    # MHEs fed at 1.0 and 2.1 s; after 2.1 the angle falls 3 deg below its value there
+    # until 2.25 s (inside a quarter stride): the MHE moves to 2.25, the stride to 1.25 s
+    def angle(t):
+        return -20.0 - 20.0 * min(max(t - 2.1, 0.0), 0.15) if t < 2.3 else 0.0
+
+    est = TimeBasedPhase(StrideConfig(skip_first_strides=0))
+    e = _timer_feed(est, [1.0, 2.1], 2.5, angle)
+    assert est.timer.last_mhe_t == pytest.approx(2.25)
+    assert e.stride_time_s == pytest.approx(1.25)
+    assert e.phase == pytest.approx(0.25 / 1.25, abs=1e-9)
+    # a dip smaller than the margin (1 deg) moves nothing
+    est = TimeBasedPhase(StrideConfig(skip_first_strides=0))
+    _timer_feed(est, [1.0, 2.1], 2.5, lambda t: -20.0 - 0.5 * (2.1 < t < 2.3))
+    assert est.timer.last_mhe_t == pytest.approx(2.1)
+
+
+def test_learning_estimators_return_the_time_based_phase_while_warming_up():
+    # before the third MHE the oscillator and the portrait give (t - MHE) / stride time
+    for cls in (AdaptiveOscillatorPhase, PhasePortraitPhase):
+        est = cls()
+        e = _timer_feed(est, [1.0, 2.1], 2.65, lambda t: 20 * math.sin(2 * math.pi * t / 1.1))
+        assert e.phase == pytest.approx(0.55 / 1.1, abs=1e-9)

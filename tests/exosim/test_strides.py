@@ -354,3 +354,29 @@ def test_key_frame_and_names():
     ft = np.array([0.0, 1 / 15, 2 / 15])
     assert key_frame(ft, 2 / 15) == 2 and key_frame(ft, 0.1) == 1 and key_frame(ft, -0.1) is None
     assert frame_name(42) == "000042.png"
+
+
+def test_a_late_swing_wiggle_of_a_large_first_step_is_not_an_mhe():
+    # standing at 0 deg, a first swing to 46 deg whose way down holds a 1 deg wiggle at
+    # 32 deg (14 deg below the peak: it passes the prominence), then the true MHE at -12 deg
+    t = np.arange(1, 300) / RATE
+    knots_t = [0.0, 0.5, 1.0, 1.15, 1.2, 1.7, 2.2, 2.99]
+    knots_y = [0.0, 0.0, 46.0, 32.0, 33.0, -12.0, 30.0, 30.0]
+    y = np.interp(t, knots_t, knots_y)
+    events = detect_online(t, y)
+    assert len(events) == 1 and abs(events[0].t - 1.7) <= 0.02
+
+
+def test_an_mhe_high_in_the_range_from_the_last_mhe_to_the_peak_is_rejected():
+    # MHE at -12 deg, peak 32 deg, then a 1 deg dip at 23 deg (9 deg of prominence, but
+    # above 60 % of the way up, -12 + 0.6 * 44 = 14.4 deg): not an MHE; the next one is
+    t = np.arange(1, 400) / RATE
+    knots_t = [0.0, 0.5, 1.0, 1.5, 2.0, 2.1, 2.15, 2.6, 3.1, 3.99]
+    knots_y = [20.0, 20.0, -12.0, 32.0, 26.0, 23.0, 24.0, -12.0, 30.0, 30.0]
+    y = np.interp(t, knots_t, knots_y)
+    events = detect_online(t, y)
+    assert [round(e.t, 1) for e in events] == [1.0, 2.6]
+    # with the depth check off the dip is taken, and its refractory window then hides the
+    # true MHE 0.5 s later (the check is what rejects the dip)
+    loose = detect_online(t, y, MheConfig(max_height_frac=1.0))
+    assert [round(e.t, 1) for e in loose] == [1.0, 2.1]
