@@ -373,7 +373,9 @@ class AdaptiveOscillatorPhase:
     def update(
         self, sample: ThighSample, t: float, mhe_event: bool | float | None = None
     ) -> PhaseEstimate:
+        prev_mhe = self.timer.last_mhe_t
         event = self.timer.update(sample, t, mhe_event)
+        revised = event is None and self.timer.last_mhe_t != prev_mhe  # moved to a deeper min
         theta = float(sample.angle_deg)
         if self.t_prev is None:
             self.a0 = theta
@@ -386,8 +388,8 @@ class AdaptiveOscillatorPhase:
         self.t_prev = t
         raw = self.phis[0] / TWO_PI
         T = TWO_PI / self.omega
-        if event is not None:
-            at_mhe = (raw - (t - event.t) / T) % 1.0
+        if event is not None or (revised and self.offset is not None):
+            at_mhe = (raw - (t - self.timer.last_mhe_t) / T) % 1.0
             w = 1.0 if self.offset is None else self.config.offset_weight
             self.offset = at_mhe if self.offset is None else circular_blend(self.offset, at_mhe, w)
         if self.offset is None:
