@@ -81,6 +81,7 @@ class EngineConfig:
     swing_lift_deg: float = 4.0  # extra hip/knee/ankle flexion (1:2:1) at mid-swing: clearance
     warp_time_s: float = 1.0  # the reference clock catches up a pelvis lag over about this
     warp_limit: float = 0.25  # the reference clock runs at 1 +- this
+    reference_method: str = "geometric"  # reference_for_route's method: "geometric" | "nlp"
     fall_height_fraction: float = 0.6
     fall_tilt_deg: float = 60.0
 
@@ -123,7 +124,8 @@ class GaitEngine:
         sc = world.scenario
         seed = sc.seed if self.seed is None else self.seed
         if self._given_ref is None:
-            self.reference = reference_for_route(sc.route, sc.subject, seed)
+            method = self.config.reference_method
+            self.reference = reference_for_route(sc.route, sc.subject, seed, method=method)
         ref = self.reference
         m, d, h = world.model, world.data, world.handles
         self._check_servos(m, h.human_actuators, sc.subject)
