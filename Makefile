@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test test-slow lint bench
+.PHONY: setup run test test-slow lint bench regress-update
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -19,7 +19,10 @@ setup: $(STAMP)
 run: setup
 	$(VENV)/bin/exosim demo
 
+# The closed-loop regression gate (scenarios/ci/, about a minute on 2 cores), then the suite;
+# pytest's summary is the last line CI sees.
 test: setup
+	$(VENV)/bin/exosim regress
 	$(PY) -m pytest -q -m "not slow"
 
 test-slow: setup
@@ -30,3 +33,6 @@ lint: setup
 
 bench: setup
 	$(PY) bench/run_all.py
+
+regress-update: setup
+	$(VENV)/bin/exosim regress --update
