@@ -152,39 +152,24 @@ def contact_events(t: np.ndarray, fz: np.ndarray, threshold_n: float = CONTACT_N
     return t[1:][dx > 0], t[1:][dx < 0]
 
 
-MHE_FLAT_DEG = 0.5  # samples this close to a stance's minimum belong to its trough
-
-
 def mhe_times(t: np.ndarray, thigh: np.ndarray, hs: np.ndarray, to: np.ndarray) -> np.ndarray:
     """Times, s, of the thigh-angle minimum within each stance [heel strike, next toe off].
 
-    Only a true extremum counts: a stance whose lowest sample is its first or last (the
-    thigh still moving at the window's edge, e.g. contact chatter at the first step) has no
-    MHE. A flat trough is dated at the middle of its contiguous run of samples within
-    ``MHE_FLAT_DEG`` of the minimum, so a trough that stays level does not jump between ends.
+    A stance whose lowest sample is its FIRST has no MHE: the thigh is still coming down from
+    the previous swing there (e.g. contact chatter at the first step). A minimum at the
+    window's end is kept: on ramps the thigh can reach its minimum at toe off.
     """
     out = []
     for a in hs:
         later = to[to > a]
         if not len(later):
             break
-        idx = np.flatnonzero((t >= a) & (t <= later[0]))
-        if len(idx) < 3:
-            continue
-        seg = thigh[idx]
-        k = int(np.argmin(seg))
-        if k == 0 or k == len(seg) - 1:
-            continue
-        low = seg <= seg[k] + MHE_FLAT_DEG
-        i0 = k
-        while i0 > 0 and low[i0 - 1]:
-            i0 -= 1
-        i1 = k
-        while i1 < len(seg) - 1 and low[i1 + 1]:
-            i1 += 1
-        if i0 == 0 or i1 == len(seg) - 1:  # the trough runs into the window's edge
-            continue
-        out.append(float(0.5 * (t[idx[i0]] + t[idx[i1]])))
+        m = (t >= a) & (t <= later[0])
+        if m.sum() >= 2:
+            k = int(np.argmin(thigh[m]))
+            if k == 0:
+                continue
+            out.append(float(t[m][k]))
     return np.array(out)
 
 

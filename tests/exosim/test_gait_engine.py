@@ -109,17 +109,12 @@ def test_mhe_is_the_thigh_minimum_within_each_stance_and_phase_is_linear():
     assert ph[np.argmin(abs(t - 1.25))] == pytest.approx(0.25)
 
 
-def test_mhe_needs_an_interior_minimum_and_dates_a_flat_trough_at_its_middle():
+def test_no_mhe_where_the_stance_starts_at_its_lowest():
     t = np.arange(0, 3, 0.01)
-    thigh = np.where(t < 1.0, 10.0 + 20 * t, 30.0)  # stance 1: still flexing, no minimum
-    flat = (t >= 1.5) & (t <= 1.9)
-    thigh = np.where((t >= 1.2) & (t < 1.5), 30 - 100 * (t - 1.2), thigh)  # down to 0 at 1.5
-    thigh = np.where(flat, 0.2 * np.sin(40 * t), thigh)  # a flat trough 1.5..1.9 s (+-0.2 deg)
-    thigh = np.where(t > 1.9, 100 * (t - 1.9), thigh)
-    hs, to = np.array([0.3, 1.2]), np.array([0.8, 2.2])
+    thigh = np.where(t < 1.0, 10.0 + 20 * t, 20 * np.cos(2 * np.pi * (t - 0.5)))
+    hs, to = np.array([0.3, 1.7]), np.array([0.8, 2.3])  # stance 1 still flexing: no minimum
     mhe = tr.mhe_times(t, thigh, hs, to)
-    assert len(mhe) == 1  # the first stance's lowest sample is its first: no MHE there
-    assert mhe[0] == pytest.approx(1.7, abs=0.02)  # the middle of the trough, not an end
+    assert np.allclose(mhe, [2.0])
 
 
 def test_stance_slip_measures_displacement_of_spheres_in_contact():
