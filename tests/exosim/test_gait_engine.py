@@ -257,8 +257,8 @@ def test_short_level_walk_does_not_fall(short_walk):
 @pytest.mark.xfail(
     reason="measured gap (reference 93d1f63): this 4 m walk is mostly start and stop; it "
     "meets F (0.069/0.19 bw) but torque p95 is 0.067 bwh (target 0.05): the stop's last "
-    "second sits at the 0.08 clip (pitch). Full level.yaml / ramps.yaml meet all three "
-    "(T p95 0.053 / 0.040)",
+    "second sits at the 0.08 clip (pitch). Full level.yaml meets F, T p95 0.053 is just "
+    "above 0.05; ramps.yaml meets all three (T p95 0.040)",
     strict=False,
 )
 def test_short_level_walk_residual_within_targets(short_walk):
