@@ -174,6 +174,23 @@ def _knot_function(L1: float, L2: float, sole: np.ndarray):
     return ca.Function("knot", [v, ho], [ca.vertcat(*ank), ca.vertcat(*zs)])
 
 
+def knot_arrays(prob, init, sides, n: int):
+    """Initial values and bounds (NV, n) of the per-knot unknowns: pelvis x, z, then per leg
+    thigh, knee (floor..max) and sole pitch (fixed in stance and where ``pitch_ext`` says)."""
+    x0v = np.zeros((NV, n))
+    x0v[0], x0v[1] = init.px, init.pz
+    lbv, ubv = np.full((NV, n), -np.inf), np.full((NV, n), np.inf)
+    for k, s in enumerate(sides):
+        x0v[2 + 3 * k], x0v[3 + 3 * k], x0v[4 + 3 * k] = init.th[s], init.kn[s], init.be[s]
+        lbv[3 + 3 * k], ubv[3 + 3 * k] = prob.knee_floor, KNEE_MAX_RAD
+        st = prob.stance[s]
+        lbv[4 + 3 * k][st] = ubv[4 + 3 * k][st] = prob.pitch[s][st]
+        if prob.pitch_ext is not None:
+            e = np.isfinite(prob.pitch_ext[s])
+            lbv[4 + 3 * k][e] = ubv[4 + 3 * k][e] = prob.pitch_ext[s][e]
+    return x0v, lbv, ubv
+
+
 def smooth_walk(
     prob: WalkProblem,
     init: WalkSolution,
@@ -210,17 +227,7 @@ def smooth_walk(
     lbx = np.full(X.shape[0], -np.inf)
     ubx = np.full(X.shape[0], np.inf)
     x0 = np.zeros(X.shape[0])
-    x0v = np.zeros((NV, n))
-    x0v[0], x0v[1] = init.px, init.pz
-    lbv, ubv = np.full((NV, n), -np.inf), np.full((NV, n), np.inf)
-    for k, s in enumerate(sides):
-        x0v[2 + 3 * k], x0v[3 + 3 * k], x0v[4 + 3 * k] = init.th[s], init.kn[s], init.be[s]
-        lbv[3 + 3 * k], ubv[3 + 3 * k] = prob.knee_floor, KNEE_MAX_RAD
-        st = prob.stance[s]
-        lbv[4 + 3 * k][st] = ubv[4 + 3 * k][st] = prob.pitch[s][st]
-        if prob.pitch_ext is not None:
-            e = np.isfinite(prob.pitch_ext[s])
-            lbv[4 + 3 * k][e] = ubv[4 + 3 * k][e] = prob.pitch_ext[s][e]
+    x0v, lbv, ubv = knot_arrays(prob, init, sides, n)
     x0[: NV * n], lbx[: NV * n], ubx[: NV * n] = (a.T.ravel() for a in (x0v, lbv, ubv))
     o = NV * n
     for s in sides:

@@ -13,7 +13,7 @@ velocity and acceleration run on continuously from window to window. Each window
 
 from __future__ import annotations
 
-from exosim.gait.stride_opt import KNEE_MAX_RAD, NV, WalkProblem, WalkSolution, _knot_function
+from exosim.gait.stride_opt import NV, WalkProblem, WalkSolution, _knot_function, knot_arrays
 
 import numpy as np
 
@@ -120,18 +120,9 @@ def smooth_walk_windows(prob: WalkProblem, init: WalkSolution, cfg, max_solves: 
     P = len(prob.sole)
 
     # whole-walk knot arrays (NV, n): current values and bounds
-    cur = np.zeros((NV, n))
-    cur[0], cur[1] = init.px, init.pz
-    lbv, ubv = np.full((NV, n), -np.inf), np.full((NV, n), np.inf)
+    cur, lbv, ubv = knot_arrays(prob, init, sides, n)
     ank_lo = {s: prob.ankle[s].copy() for s in sides}
-    for k, s in enumerate(sides):
-        cur[2 + 3 * k], cur[3 + 3 * k], cur[4 + 3 * k] = init.th[s], init.kn[s], init.be[s]
-        lbv[3 + 3 * k], ubv[3 + 3 * k] = prob.knee_floor, KNEE_MAX_RAD
-        st = prob.stance[s]
-        lbv[4 + 3 * k][st] = ubv[4 + 3 * k][st] = prob.pitch[s][st]
-        if prob.pitch_ext is not None:
-            e = np.isfinite(prob.pitch_ext[s])
-            lbv[4 + 3 * k][e] = ubv[4 + 3 * k][e] = prob.pitch_ext[s][e]
+    for s in sides:
         if prob.ankle_ext is not None:
             e = np.isfinite(prob.ankle_ext[s][:, 0])
             ank_lo[s][e] = prob.ankle_ext[s][e]
