@@ -50,8 +50,21 @@ def median_ms(fn, repeats: int, warmup: int = 3) -> float:
     return statistics.median(times)
 
 
-def cpu_latency(name: str, repeats: int) -> dict[str, float]:
+def onnxruntime_ms(model, xs, repeats: int) -> float:
+    """Median onnxruntime latency, ms, of ``model`` exported to ONNX, one thread, batch 1."""
     import onnxruntime as ort
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = export_module(model, Path(tmp) / "model.onnx")
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = 1
+        opts.inter_op_num_threads = 1
+        sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        feed = {n: x.numpy() for n, x in zip(model.config.inputs, xs, strict=True)}
+        return median_ms(lambda: sess.run(None, feed), repeats)
+
+
+def cpu_latency(name: str, repeats: int) -> dict[str, float]:
 
     torch.set_num_threads(1)
     torch.manual_seed(0)
@@ -73,14 +86,7 @@ def cpu_latency(name: str, repeats: int) -> dict[str, float]:
         compiled(*xs)  # compiles
         t_compile_s = time.perf_counter() - t0
         t_compiled = median_ms(lambda: compiled(*xs), repeats)
-    with tempfile.TemporaryDirectory() as tmp:
-        path = export_module(model, Path(tmp) / f"{name}.onnx")
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = 1
-        opts.inter_op_num_threads = 1
-        sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-        feed = {n: x.numpy() for n, x in zip(model.config.inputs, xs, strict=True)}
-        t_ort = median_ms(lambda: sess.run(None, feed), repeats)
+    t_ort = onnxruntime_ms(model, xs, repeats)
     return {
         "torch_ms": t_torch,
         "torch_compiled_ms": t_compiled,

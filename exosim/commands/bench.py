@@ -134,10 +134,9 @@ def forecaster_latency(config: str, repeats: int, compile: bool = False) -> dict
     if compile:
         return bf.cpu_latency(config, repeats)
     import numpy as np
-    import onnxruntime as ort
     import torch
 
-    from forecaster.export import example_inputs, export_module
+    from forecaster.export import example_inputs
     from forecaster.model import CONFIGS, SFTIK
     from forecaster.registry import NeuralForecaster
 
@@ -154,14 +153,7 @@ def forecaster_latency(config: str, repeats: int, compile: bool = False) -> dict
     k = rng.normal(size=(19, 120))
     a, b = rng.uniform(0.3, 6, (480, 640)), rng.uniform(0.3, 6, (480, 640))
     t_predict = bf.median_ms(lambda: f.predict(k, a, b), repeats)
-    with tempfile.TemporaryDirectory() as tmp:
-        path = export_module(model, Path(tmp) / f"{config}.onnx")
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = 1
-        opts.inter_op_num_threads = 1
-        sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-        feed = {n: x.numpy() for n, x in zip(model.config.inputs, xs, strict=True)}
-        t_ort = bf.median_ms(lambda: sess.run(None, feed), repeats)
+    t_ort = bf.onnxruntime_ms(model, xs, repeats)
     params = sum(p.numel() for p in model.parameters())
     return {"params": params, "torch_ms": t_torch, "predict_ms": t_predict,
             "onnxruntime_ms": t_ort}  # fmt: skip

@@ -174,6 +174,18 @@ def _knot_function(L1: float, L2: float, sole: np.ndarray):
     return ca.Function("knot", [v, ho], [ca.vertcat(*ank), ca.vertcat(*zs)])
 
 
+def ipopt_options(cfg) -> dict:
+    """IPOPT settings of the walk NLPs (quiet, adaptive barrier, ``cfg`` iterations and tol)."""
+    return {
+        "ipopt.print_level": 0,
+        "print_time": False,
+        "ipopt.max_iter": cfg.max_iter,
+        "ipopt.tol": cfg.tol,
+        "ipopt.sb": "yes",
+        "ipopt.mu_strategy": "adaptive",
+    }
+
+
 def knot_arrays(prob, init, sides, n: int):
     """Initial values and bounds (NV, n) of the per-knot unknowns: pelvis x, z, then per leg
     thigh, knee (floor..max) and sole pitch (fixed in stance and where ``pitch_ext`` says)."""
@@ -287,15 +299,7 @@ def smooth_walk(
                              + ca.sumsqr(WA * ca.mtimes(D2, row(1))))  # fmt: skip
     G = ca.vertcat(*(g_eq + g_in))
     n_eq = sum(int(v.shape[0]) for v in g_eq)
-    opts = {
-        "ipopt.print_level": 0,
-        "print_time": False,
-        "ipopt.max_iter": cfg.max_iter,
-        "ipopt.tol": cfg.tol,
-        "ipopt.sb": "yes",
-        "ipopt.mu_strategy": "adaptive",
-    }
-    solver = ca.nlpsol("walk", "ipopt", {"x": X, "f": f, "g": G}, opts)
+    solver = ca.nlpsol("walk", "ipopt", {"x": X, "f": f, "g": G}, ipopt_options(cfg))
 
     def sole_xz(xv, s, idx, lx, lz):
         k = sides.index(s)

@@ -13,7 +13,14 @@ velocity and acceleration run on continuously from window to window. Each window
 
 from __future__ import annotations
 
-from exosim.gait.stride_opt import NV, WalkProblem, WalkSolution, _knot_function, knot_arrays
+from exosim.gait.stride_opt import (
+    NV,
+    WalkProblem,
+    WalkSolution,
+    _knot_function,
+    ipopt_options,
+    knot_arrays,
+)
 
 import numpy as np
 
@@ -85,15 +92,9 @@ class _WindowNLP:
         G = ca.vertcat(
             *[ca.vec(ank[r, :]) for r in range(4)], *[ca.vec(zs[r, :]) for r in range(2 * P)]
         )
-        opts = {
-            "ipopt.print_level": 0,
-            "print_time": False,
-            "ipopt.max_iter": cfg.max_iter,
-            "ipopt.tol": cfg.tol,
-            "ipopt.sb": "yes",
-            "ipopt.mu_strategy": "adaptive",
-        }
-        self.solver = ca.nlpsol("walk_window", "ipopt", {"x": X, "f": f, "g": G, "p": Pp}, opts)
+        self.solver = ca.nlpsol(
+            "walk_window", "ipopt", {"x": X, "f": f, "g": G, "p": Pp}, ipopt_options(cfg)
+        )
         self.nx, self.ng = nx, int(G.shape[0])
 
     def solve(self, p, x0, lbx, ubx, lbg, ubg):
