@@ -23,6 +23,7 @@ signs of :mod:`exosim.conventions`); contact forces N, world frame, acting on th
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -317,6 +318,17 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
     r = adr.sphere_radius
     plan = ref.plan
     steps = {s: plan.of_side(s) for s in cv.SIDES}
+    # per side: the footsteps sorted by contact time, for the latest-contact lookup per tick
+    order = {s: sorted(steps[s], key=lambda f: f.t_contact) for s in cv.SIDES}
+    t_on = {s: [f.t_contact for f in order[s]] for s in cv.SIDES}
+    cones: dict[tuple[float, ...], np.ndarray] = {}  # friction pyramid per surface normal
+
+    def cone(nrm: np.ndarray) -> np.ndarray:
+        key = tuple(nrm)
+        if key not in cones:
+            cones[key] = friction_pyramid(nrm, mu)
+        return cones[key]
+
     for i in range(n):
         d.qpos[:], d.qvel[:], d.qacc[:] = qpos[i], qvel[i], qacc[i]
         mujoco.mj_inverse(m, d)
@@ -340,16 +352,16 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
             if not S.contact[i, k]:
                 continue
             t = float(ts[i])
-            f = max((f for f in steps[s] if f.t_contact <= t), key=lambda f: f.t_contact,
-                    default=None)  # fmt: skip
+            j = bisect.bisect_right(t_on[s], t) - 1  # the latest footstep in contact by t
+            f = order[s][j] if j >= 0 else None
             w = 1.0 if f is None else load_share(t, -1.0 if f.standing else f.t_contact,
                                                  f.t_toe_off)  # fmt: skip
             shares[i, k] = w
-            for g in adr.sphere_geoms[k]:
-                c = d.geom_xpos[g]
-                ground = float(route.height_at(c[0]))
-                if c[2] - r - ground < CONTACT_GAP_M:
-                    nrm = route.normal_at(float(c[0]))
+            c_all = d.geom_xpos[adr.sphere_geoms[k]]
+            ground = route.height_at(c_all[:, 0])  # one vectorised lookup for the foot
+            nrm_all = route.normal_at(c_all[:, 0])
+            for c, z, nrm in zip(c_all, ground, nrm_all, strict=True):
+                if c[2] - r - z < CONTACT_GAP_M:
                     pts.append(c - r * nrm)
                     bods.append(adr.foot_body[k])
                     share.append(max(w, 0.02))
@@ -358,7 +370,7 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
         qroot[i] = b
         if pts:
             J = _contact_jacobians(m, d, adr, pts, bods)  # (P, 3, nv)
-            E = [friction_pyramid(route.normal_at(float(p[0])), mu) for p in pts]
+            E = [cone(nrm) for nrm in route.normal_at(np.array(pts)[:, 0])]
             # column c: generalized force of edge e of point p
             cols = np.concatenate([J[p].T @ E[p].T for p in range(len(pts))], axis=1)  # (nv, PE)
             cw = np.repeat(1.0 / np.array(share), N_EDGES) / (9.81 * 70.0 / 8)

@@ -107,6 +107,7 @@ class Route:
             "z0": np.array([p.z0 for p in pieces]),
             "slope": np.array([p.slope for p in pieces]),
             "label": np.array([p.label for p in pieces]),
+            "range": (min(zs), max(zs)),
         }
         object.__setattr__(self, "_cache", cache)
 
@@ -138,8 +139,7 @@ class Route:
     @property
     def height_range(self) -> tuple[float, float]:
         """(lowest, highest) surface height, m."""
-        zs = [p.z0 for p in self.pieces] + [p.z1 for p in self.pieces]
-        return min(zs), max(zs)
+        return self._cache["range"]
 
     @property
     def floor_z(self) -> float:
