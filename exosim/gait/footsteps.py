@@ -36,6 +36,7 @@ import numpy as np
 EDGE_MARGIN_M = 0.035  # keep every contact point this far from an edge (>= 3 cm asked)
 RISER_GAP_M = 0.025  # heel contact this far from the riser wall behind (descent)
 TOE_RISER_GAP_M = 0.045  # toe contact this far from the next riser (ascent): room to lift
+DESCENT_HEEL_GAP_M = 0.07  # preferred heel contact to riser behind (descent): the toe may overhang
 START_X_M = -1.0  # the person stands here (pelvis above the feet' reference points)
 STAND_S = 0.8  # quiet standing before the first step, s
 END_STAND_S = 1.0  # quiet standing after the last step, s
@@ -268,7 +269,7 @@ def place_on_tread(
     else:
         viol += np.maximum(0, x_back + RISER_GAP_M - heel)
         viol += np.maximum(0, margin - np.abs(toe - x_front))
-        pref = x_back + 0.04 - r + geo.heel_back
+        pref = x_back + DESCENT_HEEL_GAP_M - r + geo.heel_back
     cost = viol * 1e3 + np.abs(cands - pref)
     k = int(np.argmin(cost))
     if viol[k] > 0 and margin > 0.0305:  # too tight for this foot: accept the 3 cm minimum
@@ -320,7 +321,7 @@ def _choose_step(x, anchor, L, zones, cap):
     kmax = max(1, int(D / (0.55 * L)) + 1)
     grid = np.arange(0.55 * L, min(cap, 1.4 * L, D) + 1e-9, 0.004)
     grid = np.concatenate(
-        [grid, [D / k for k in range(1, kmax + 1) if 0.5 * L <= D / k <= 1.45 * L]]
+        [grid, [D / k for k in range(1, kmax + 1) if 0.5 * L <= D / k <= min(1.45 * L, cap)]]
     )
     xn = x + grid
     ok = grid <= D + 1e-9

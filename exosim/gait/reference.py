@@ -55,6 +55,8 @@ from scipy.ndimage import gaussian_filter1d, minimum_filter1d
 GRID_DT_S = 0.005
 LEAD_FRACTION = 0.44  # at contact the leading ankle is at most this part of the step ahead
 STAIR_CLEARANCE_M = 0.05  # planned sole clearance over stair nosings (>= 3 cm asked)
+# stair swings: the foot's forward progress leads the swing's time by this at mid-swing
+STAIR_LEAD = {"SD": 0.25, "SA": 0.15}
 LEVEL_CLEARANCE_M = 0.02  # planned sole clearance over level ground and ramps
 STAND_KNEE_DEG = 2.0
 COM_ABOVE_PELVIS = 0.03  # whole-body CoM above the pelvis origin, fraction of height
@@ -63,7 +65,7 @@ _J = {n: i for i, n in enumerate(JOINT_NAMES)}
 
 # Foot pitch relative to the surface at contact and at toe off, rad (+ = toes up), and the
 # durations of the contact rocker and of the push-off, fractions of the stride.
-_LAND = {"LW": 0.17, "RA": 0.10, "RD": 0.15, "SA": 0.0, "SD": -0.20}
+_LAND = {"LW": 0.17, "RA": 0.10, "RD": 0.15, "SA": 0.0, "SD": -0.45}
 _TOE_OFF = {"LW": -0.95, "RA": -0.85, "RD": -0.80, "SA": -0.60, "SD": -0.50}
 _LAND_DUR = {"LW": 0.08, "RA": 0.08, "RD": 0.08, "SA": 0.0, "SD": 0.10}
 _PUSH_DUR = {"LW": 0.26, "RA": 0.26, "RD": 0.25, "SA": 0.22, "SD": 0.20}
@@ -294,14 +296,16 @@ def _stance_weights(plan: FootstepPlan, t: np.ndarray) -> dict[str, np.ndarray]:
     return w
 
 
-def _lift_envelope(u: np.ndarray, deficit: np.ndarray, width: float = 0.2) -> np.ndarray:
-    """Smooth non-negative lift >= deficit (away from the ends), 0 with zero slope at u=0, 1."""
+def _lift_envelope(u: np.ndarray, deficit: np.ndarray, width: float = 0.2,
+                   land: float = 0.08) -> np.ndarray:  # fmt: skip
+    """Smooth non-negative lift >= deficit (away from the ends), 0 with zero slope at u=0, 1;
+    it fades out over the last ``land`` of the swing."""
     lift = np.zeros_like(u)
     for uj, dj in zip(u[deficit > 0], deficit[deficit > 0], strict=True):
         k = np.clip(1 - np.abs(u - uj) / width, 0, 1)
         lift = np.maximum(lift, dj * smoothstep(k) * 1.0)
     lift = gaussian_filter1d(lift, 2.0, mode="nearest") if len(u) > 5 else lift
-    window = smoothstep(u / 0.12) * smoothstep((1 - u) / 0.08)
+    window = smoothstep(u / 0.12) * smoothstep((1 - u) / land)
     return lift * window
 
 
@@ -366,20 +370,34 @@ def _geometric_legs(plan, route, t, g, legs, rad, contact, ankle, pitch, foot_y,
             corr = hermite5(u, D[0], DV[0], 0 * DA[0], D[1], DV[1], 0 * DA[1], T)
             a_sw = a_t + corr[:, :2]
             b_sw = b_t + corr[:, 2]
+            if f1.label in STAIR_LEAD and f0.label == f1.label:  # tread to tread, the foot
+                # reaches over its tread first, then is placed onto it: a landing that lags a
+                # little still lands on the tread (not on the longer steps onto a flight)
+                lead = STAIR_LEAD[f1.label] * np.sin(np.pi * u) ** 2
+                a_sw[:, 0] = np.interp(u + lead, u, a_sw[:, 0])
             qs = np.zeros((len(u), 3))
             dd = a_sw - hip[s][m][:, [0, 2]]
             qs[:, 0], qs[:, 1] = leg_ik(geo, dd[:, 0], dd[:, 1])
             qs[:, 2] = b_sw - (qs[:, 0] - qs[:, 1])
             stairs = f0.label in ("SA", "SD") or f1.label in ("SA", "SD")
             clear = STAIR_CLEARANCE_M if stairs else LEVEL_CLEARANCE_M
-            margin = clear * np.clip(np.minimum(u / 0.25, (1 - u) / 0.12), 0, 1)
+            # the margin tapers to 0 at contact; on level ground and ramps over the last 30 %
+            # of the swing, as the heel comes down to strike (humans: about 0.2-0.4 m/s at
+            # contact); a shorter taper makes it hover, then drop at 2 m/s in the last 20 ms
+            land = 0.12 if stairs else 0.30
+            margin = clear * np.clip(np.minimum(u / 0.25, (1 - u) / land), 0, 1)
             pts = sole_points(geo)
 
             def deficits(a_sw, b_sw, pts=pts, margin=margin):
                 out = np.zeros((len(pts), len(a_sw)))
                 for i, p in enumerate(pts):
                     xz = foot_point(a_sw, b_sw, p)
-                    ground = np.max([route.height_at(xz[:, 0] + o) for o in (-0.02, 0, 0.02)], 0)
+                    # the ground under the point and up to 2 cm either side (tracking
+                    # error), but not beyond the sole's ends: the heel need not clear a
+                    # nosing that lies behind it, nor the toe one ahead of it
+                    offs = [o for o in (-0.02, 0.0, 0.02)
+                            if -geo.heel_back <= p[0] + o <= geo.toe_fwd]  # fmt: skip
+                    ground = np.max([route.height_at(xz[:, 0] + o) for o in offs], 0)
                     out[i] = ground + margin - xz[:, 1]
                 return out
 
@@ -388,16 +406,19 @@ def _geometric_legs(plan, route, t, g, legs, rad, contact, ankle, pitch, foot_y,
             dfc = deficits(a_sw, b_sw)
             toe_def = np.maximum(dfc[-1] - np.maximum(dfc[0], 0), 0)
             if toe_def.max() > 1e-4:
-                b_sw = b_sw + _lift_envelope(u, toe_def / (geo.toe_fwd + geo.heel_back) * 1.1)
+                b_sw = b_sw + _lift_envelope(u, toe_def / (geo.toe_fwd + geo.heel_back) * 1.1,
+                                             land=0.08 if stairs else 0.2)  # fmt: skip
             for _ in range(3):
                 deficit = deficits(a_sw, b_sw).max(axis=0)
                 if deficit.max() < 1e-4:
                     break
-                a_sw[:, 1] += _lift_envelope(u, deficit + 0.002)
+                a_sw[:, 1] += _lift_envelope(u, deficit + 0.002, land=0.08 if stairs else 0.2)
             dd = a_sw - hip[s][m][:, [0, 2]]
             qs[:, 0], qs[:, 1] = leg_ik(geo, dd[:, 0], dd[:, 1])
             qs[:, 2] = b_sw - (qs[:, 0] - qs[:, 1])
             TH[s][m], KN[s][m], DF[s][m] = qs[:, 0], qs[:, 1], qs[:, 2]
+            # the ankle the joints reach (IK clamps a target a few mm beyond the straight leg)
+            a_sw = hip[s][m][:, [0, 2]] + np.stack(leg_fk(geo, qs[:, 0], qs[:, 1]), 1)
             ankle[s][m], pitch[s][m] = a_sw, b_sw
             foot_y[s][m] = f0.y + (f1.y - f0.y) * smoothstep(u)
 
@@ -553,7 +574,7 @@ def build_reference(
         q[:, _J[cv.sided("knee", s)]] = kn
         q[:, _J[cv.sided("ankle_flex", s)]] = DF[s]
         q[:, _J[cv.sided("hip_add", s)]] = gam + sg * roll
-        q[:, _J[cv.sided("ankle_inv", s)]] = gam
+        q[:, _J[cv.sided("ankle_inv", s)]] = -gam  # eversion by the leg's inclination: sole flat
         q[:, _J[cv.sided("hip_rot", s)]] = sg * yaw
         q[:, _J[cv.sided("shoulder_flex", s)]] = rad[s]["shoulder"]
         q[:, _J[cv.sided("shoulder_abd", s)]] = math.radians(6.0)

@@ -215,7 +215,7 @@ def _choose_step_loop(x, anchor, L, zones, cap):
         return 0.0
     kmax = max(1, int(D / (0.55 * L)) + 1)
     grid = list(np.arange(0.55 * L, min(cap, 1.4 * L, D) + 1e-9, 0.004))
-    grid += [D / k for k in range(1, kmax + 1) if 0.5 * L <= D / k <= 1.45 * L]
+    grid += [D / k for k in range(1, kmax + 1) if 0.5 * L <= D / k <= min(1.45 * L, cap)]
     best, best_cost = None, math.inf
     for s in grid:
         xn = x + s
@@ -254,3 +254,24 @@ def test_vectorised_step_choice_equals_the_loop_rule():
                 fp._choose_step(x, anchor, L, zones, cap)
         else:
             assert fp._choose_step(x, anchor, L, zones, cap) == want
+
+
+def test_steps_off_a_flight_grow_gradually(stair_plan):
+    """Off the last tread a person does not take a full level stride at once: each free step
+    is at most the previous one plus 0.3 of the level step (the planner's growth rule, which
+    the candidate counts of the last steps before an anchor must obey as well)."""
+    from exosim.gait.footsteps import nominal_step
+
+    sub, plan = stair_plan
+    L_lw = nominal_step(sub, "LW")[0]
+    moving = [f for f in plan.footsteps if not f.standing]
+    xs = [f.x for f in moving]
+    flights = [(a, b) for a, b, _ in treads(STAIRS)]
+    last_tread_ends = [flights[5][1], flights[12][1]]  # the ends of the two flights
+    for x_end in last_tread_ends:
+        i = next(k for k, x in enumerate(xs) if x > x_end)  # the first step off the flight
+        steps = np.diff(xs[i - 1 : i + 3])
+        prev = xs[i - 1] - xs[i - 2]
+        for s in steps:
+            assert s <= prev + 0.3 * L_lw * 1.02 + 1e-6, (x_end, steps, prev)
+            prev = s
