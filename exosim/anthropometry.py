@@ -96,6 +96,12 @@ class SegmentLengths:
         return -self.heel_to_ankle + self.contact_radius
 
     @property
+    def ball_x(self) -> float:
+        """x of the ball contact point (the metatarsal heads, 73 % of the foot from the heel)
+        in the foot frame, m (ahead: > 0)."""
+        return 0.73 * self.foot_length - self.heel_to_ankle
+
+    @property
     def toe_x(self) -> float:
         """x of the toe contact point (sphere bottom) in the foot frame, m (ahead: > 0)."""
         return self.foot_length - self.heel_to_ankle - self.contact_radius

@@ -41,11 +41,11 @@ Sites
 - Camera ``chest_depth``: on the sternum, fixed to the torso, looking forward and pitched
   down 45 deg, ``fovy`` 58 deg (the sensors set the intrinsics).
 
-Contact: only the four foot spheres per foot (``heel_med/lat``, ``toe_med/lat``) collide,
-with contype ``conventions.FOOT_CONTYPE`` / conaffinity ``TERRAIN_CONTYPE``: they touch the
-terrain (contype 1) and nothing of the person. Their priority 1 makes their solref
-(``FOOT_SOLREF``: 0.005 s, 1), solimp and friction (1.0) win over the terrain's in every
-foot contact.
+Contact: only the six foot spheres per foot (``heel_med/lat``, ``toe_med/lat``,
+``ball_med/lat``) collide, with contype ``conventions.FOOT_CONTYPE`` / conaffinity
+``TERRAIN_CONTYPE``: they touch the terrain (contype 1) and nothing of the person. Their
+priority 1 makes their solref (``FOOT_SOLREF``: 0.005 s, 1), solimp and friction (1.0) win
+over the terrain's in every foot contact.
 Actuators: one ``<motor>`` ``m_<joint>`` (gear 1, N m, + along the joint's sign) per human
 hinge, in ``conventions.human_joint_names()`` order, limited to
 ``JOINT_TORQUE_NM_PER_KG[joint] * M``; or, with a :class:`ServoActuation`, one servo
@@ -90,12 +90,14 @@ JOINT_DAMPING = dict(lumbar=1.0, hip=0.5, knee=0.3, ankle=0.3, shoulder=0.2, elb
 JOINT_ARMATURE = dict(lumbar=0.02, hip=0.02, knee=0.01, ankle=0.01, shoulder=0.005, elbow=0.003)
 
 
-FOOT_CONTACTS = ("heel_med", "heel_lat", "toe_med", "toe_lat")  # sphere geoms of each foot
+# Sphere geoms of each foot: heel, toe tip and ball (the metatarsal heads: what a forefoot
+# stands on when the heel overhangs a stair nosing, as it does on stair ascent).
+FOOT_CONTACTS = ("heel_med", "heel_lat", "toe_med", "toe_lat", "ball_med", "ball_lat")
 FOOT_SOLREF = (0.005, 1.0)  # s, damping ratio: stiff enough that landings stay within ~1 cm
 
 
 def foot_contact_geom_names(side: str) -> list[str]:
-    """Names of the four contact spheres of the ``side`` foot: ``["heel_med_l", ...]``."""
+    """Names of the six contact spheres of the ``side`` foot: ``["heel_med_l", ...]``."""
     return [cv.sided(name, side) for name in FOOT_CONTACTS]
 
 
@@ -418,7 +420,8 @@ def _build_leg(model, sex: str, g: SegmentLengths, mass, side: str) -> None:
         size=[g.foot_length / 2, g.foot_width / 2, top / 2],
     )
     r, z = g.contact_radius, -g.ankle_height + g.contact_radius
-    offsets = ((g.heel_x, -0.25), (g.heel_x, 0.25), (g.toe_x, -0.35), (g.toe_x, 0.35))
+    offsets = ((g.heel_x, -0.25), (g.heel_x, 0.25), (g.toe_x, -0.35), (g.toe_x, 0.35),
+               (g.ball_x, -0.40), (g.ball_x, 0.40))  # fmt: skip
     for name, (x, y) in zip(foot_contact_geom_names(side), offsets, strict=True):
         geom = _find(model, "geom", name)
         geom.set_attributes(

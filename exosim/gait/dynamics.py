@@ -57,7 +57,7 @@ class Addresses:
     exo_qpos: np.ndarray  # (E,) exo_hip_l, exo_abd_l, exo_hip_r, exo_abd_r (empty: no exo)
     exo_dof: np.ndarray
     foot_body: tuple[int, int]  # [left, right]
-    sphere_geoms: np.ndarray  # (2, 4) geom ids [side, heel_med heel_lat toe_med toe_lat]
+    sphere_geoms: np.ndarray  # (2, S) geom ids [side, humanoid.FOOT_CONTACTS order]
     sphere_radius: float
     cuff_sites: np.ndarray  # (E//2, 2) site ids [link site, thigh site] per side
     cuff_bodies: np.ndarray  # (E//2, 2) body ids of those sites

@@ -11,8 +11,9 @@ Recorded per tick (:class:`TruthRecorder`, keys of :meth:`TruthRecorder.arrays`,
 - ``truth/residual_n`` (K, 3) and ``truth/residual_nm`` (K, 3): the residual wrench on the
   pelvis (force at its CoM, world; torque, world);
 - ``truth/penetration_m`` (K, 2) deepest foot-sphere penetration into the terrain, m;
-- ``truth/sphere_xyz`` (K, 2, 4, 3) contact-sphere centres, m; ``truth/sphere_contact``
-  (K, 2, 4) whether each sphere touches the terrain; ``truth/pelvis_xyz`` (K, 3).
+- ``truth/sphere_xyz`` (K, 2, S, 3) contact-sphere centres, m (S per foot, in
+  ``humanoid.FOOT_CONTACTS`` order); ``truth/sphere_contact`` (K, 2, S) whether each
+  sphere touches the terrain; ``truth/pelvis_xyz`` (K, 3).
 
 Derived offline (pure functions; :func:`derive`):
 
@@ -66,7 +67,7 @@ class TruthRecorder:
         m, d, h = world.model, world.data, world.handles
         grf = np.zeros((2, 3))
         pen = np.zeros(2)
-        touch = np.zeros((2, 4), dtype=bool)
+        touch = np.zeros(self.adr.sphere_geoms.shape, dtype=bool)
         for i in range(d.ncon):
             c = d.contact[i]
             g1, g2 = int(c.geom1), int(c.geom2)
@@ -184,7 +185,7 @@ def gait_phase(t: np.ndarray, mhe: np.ndarray) -> np.ndarray:
 
 def stance_slip(t, xyz: np.ndarray, touch: np.ndarray, hs: np.ndarray, to: np.ndarray):
     """Per stance [hs, next to]: max horizontal displacement (m) of any sphere centre over a
-    run of ticks in which that sphere stays in contact. ``xyz`` (K, 4, 3), ``touch`` (K, 4)."""
+    run of ticks in which that sphere stays in contact. ``xyz`` (K, S, 3), ``touch`` (K, S)."""
     out = []
     for a in hs:
         later = to[to > a]

@@ -95,6 +95,8 @@
             <geom name="heel_lat_l" class="human_contact"/>
             <geom name="toe_med_l" class="human_contact"/>
             <geom name="toe_lat_l" class="human_contact"/>
+            <geom name="ball_med_l" class="human_contact"/>
+            <geom name="ball_lat_l" class="human_contact"/>
             <site name="heel_l" class="human_marker"/>
             <site name="toe_l" class="human_marker"/>
           </body>
@@ -121,6 +123,8 @@
             <geom name="heel_lat_r" class="human_contact"/>
             <geom name="toe_med_r" class="human_contact"/>
             <geom name="toe_lat_r" class="human_contact"/>
+            <geom name="ball_med_r" class="human_contact"/>
+            <geom name="ball_lat_r" class="human_contact"/>
             <site name="heel_r" class="human_marker"/>
             <site name="toe_r" class="human_marker"/>
           </body>

@@ -192,7 +192,7 @@ def test_online_distribution_carries_standing_weight_inside_the_feet(servo_world
     eng.reset(w, np.random.default_rng(0))  # quiet standing, both feet down
     mujoco.mj_forward(m, d)
     con = bal.touching_spheres(m, d, eng.adr, w.scenario.route, np.array([True, True]), 0.004)
-    assert len(con) == 8
+    assert len(con) == eng.adr.sphere_geoms.size  # every sphere of both feet
     weight = float(m.body_mass.sum()) * G
     wanted = np.zeros(6)
     wanted[2] = weight  # hold the body up, no moment about the pelvis
@@ -206,6 +206,27 @@ def test_online_distribution_carries_standing_weight_inside_the_feet(servo_world
     dist = bal.distribute_root_wrench(m, d, eng.adr, con, -wanted, np.ones(2),
                                       np.ones(6), 0.8, weight / 8, 1e-6)  # fmt: skip
     assert np.allclose(dist.forces, 0.0) and np.allclose(dist.residual, -wanted)
+
+
+def test_reference_stance_soles_lie_flat_on_level_ground(servo_world):
+    """Geometry, not tuning: on level ground a planned-stance foot that is flat in pitch must
+    be flat across too (its lateral axis horizontal), or it stands on its outer spheres only.
+    (The ankle's eversion must cancel the leg's inclination in the frontal plane.)"""
+    w = servo_world
+    eng = w.driver
+    m, h = w.model, w.handles
+    qpos, _, _, S = dyn.reference_states(eng.adr, m, eng.reference, eng.t_grid)
+    d = mujoco.MjData(m)
+    rolls = []
+    for i in range(0, len(qpos), 5):
+        d.qpos[:] = qpos[i]
+        mujoco.mj_kinematics(m, d)
+        for k, s in enumerate(cv.SIDES):
+            R = d.xmat[h.foot[s]].reshape(3, 3)
+            if S.contact[i, k] and abs(R[2, 0]) < math.sin(math.radians(2.0)):  # flat in pitch
+                rolls.append(math.degrees(math.asin(R[2, 1])))
+    assert len(rolls) > 20
+    assert np.abs(rolls).max() < 1.5, np.abs(rolls).max()
 
 
 def test_leg_offset_moves_the_foot_relative_to_the_pelvis(servo_world):

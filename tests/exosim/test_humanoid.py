@@ -321,7 +321,7 @@ def test_stands_on_a_floor_with_small_penetration_and_no_slip():
                 mujoco.mj_contactForce(model, data, i, f6)
                 normal += f6[0] / 500
     weight = model.body_subtreemass[0] * 9.81
-    assert data.ncon == 8
+    assert data.ncon == 2 * len(CONTACTS)  # every sphere of both feet
     assert set(data.contact.geom[:, 1]) <= {model.geom(qualified(f"{c}_{s}")).id
                                             for c in CONTACTS for s in ("l", "r")}  # fmt: skip
     assert normal == pytest.approx(weight, rel=0.02)
