@@ -11,7 +11,7 @@ Model (angles in degrees, rates in deg/s, ``dt`` the IMU sample period in s)::
     predict: phi += dt * (w - b);  b += random walk
              w = (gyro_y[k] + gyro_y[k-1]) / 2   (trapezoidal rule: no half-sample lead)
              F = [[1, -dt], [0, 1]],  Q = diag((gyro_sd * dt)^2, bias_walk^2 * dt)
-    update:  z = accelerometer tilt about y (from the zero pose),  H = [1, 0]
+    update:  z = tilt about y of the low-passed accelerometer (from the zero pose),  H = [1, 0]
              R = tilt_sd^2 * (1 + (gyro_y / gate_rate)^2)
              skipped when | |a| - 1 g | > reject_dev_g (impacts, free fall)
 
@@ -20,6 +20,14 @@ rotates, centripetal acceleration biases it (a site off the rotation axis always
 omega^2 r toward the axis), so ``R`` grows with the rotation rate; tangential acceleration
 (r alpha) peaks where the rate is zero, at the turning points of a swing, where its errors
 alternate in sign and average out under the long time constant that ``tilt_sd`` sets.
+The tilt is taken from the accelerometer after a first-order low-pass (``tilt_lowpass_hz``,
+as IMU firmware does for its gravity reference), applied in the frame of the filter's current
+angle (each sample rotated by the estimate, so that gravity stands still there while the
+segment turns and the low-pass adds no lag to the tilt; the device's ``Imu`` does this):
+heel strikes and push-off put 5-40 Hz accelerations of several g on a thigh, and atan2 of
+the raw samples does not average them out (it is not linear): on a 65 s building route it
+biased the tilt by -20 to -30 deg and the angle by up to -22 deg. The impact gate below
+still looks at the raw sample.
 Gating on ``|a|`` as well was tried and rejected: with a site off the axis ``|a|`` differs
 between the two turning points, so the weights stop being symmetric and the angle biases
 (by 1-2 deg on the +-30 deg, 1 Hz pendulum); only gross deviations are rejected.
@@ -43,6 +51,7 @@ class FusionConfig:
     tilt_sd_deg: float = 10.0  # accelerometer tilt sd, deg: sets the ~10 s time constant
     gate_rate_dps: float = 50.0  # rotation rate at which R doubles, deg/s
     reject_dev_g: float = 0.5  # skip the update when | |a| - 1 g | exceeds this, g
+    tilt_lowpass_hz: float = 3.0  # first-order low-pass of the accelerometer before its tilt
     init_angle_sd_deg: float = 0.5  # after a standing calibration
     init_bias_sd_dps: float = 0.05  # after a standing calibration
 

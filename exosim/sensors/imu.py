@@ -123,6 +123,9 @@ class Imu(Sensor):
         self.acc_sensor = acc_sensor or default_acc
         self.gyro_sensor = gyro_sensor or default_gyro
         self.filter = AngleKalman(self.period_s, fusion)
+        fc = self.filter.config.tilt_lowpass_hz
+        self._lp_alpha = 1.0 - math.exp(-2.0 * math.pi * fc * self.period_s)
+        self._acc_lp = np.array([0.0, 1.0])  # low-passed upright (x, z) force, g; see reset
         self._noise = imu_corruptor(config.imu_noise, self.period_s)
         self._rng: np.random.Generator | None = None
         self._tilt0 = 0.0  # accelerometer tilt of the calibration pose, deg (device side)
@@ -155,6 +158,8 @@ class Imu(Sensor):
             self.calibrate(model, data, self.config.calibration_s, rng)
         else:
             self._true0 = site_inclination_deg(data.site_xmat[self._site])
+            v = self._true_vector(model, data)
+            self._acc_lp = np.array([0.0, math.hypot(v[0], v[2])])
 
     def true_readings(self, model, data) -> tuple[np.ndarray, np.ndarray]:
         """Ideal (specific force, g; angular velocity, deg/s) in the site frame, from data."""
@@ -197,6 +202,7 @@ class Imu(Sensor):
             total += self._read_corrupted(model, data, rng)
         mean = total / n
         self._tilt0 = accel_tilt_deg(mean[0], mean[2])
+        self._acc_lp = np.array([0.0, math.hypot(mean[0], mean[2])])  # standing: upright
         self.filter.reset(angle_deg=0.0, bias_dps=float(mean[4]))
         self._true0 = site_inclination_deg(data.site_xmat[self._site])
 
@@ -204,11 +210,24 @@ class Imu(Sensor):
         v = self._read_corrupted(model, data, self._rng)
         v.setflags(write=False)
         ax, ay, az, gy = float(v[0]), float(v[1]), float(v[2]), float(v[4])
-        tilt = wrap_deg(accel_tilt_deg(ax, az) - self._tilt0)
+        tilt = self._lowpassed_tilt(ax, az)
         angle = self.filter.step(gy, tilt, math.sqrt(ax * ax + ay * ay + az * az))
         r = data.site_xmat[self._site]  # row-major site-to-world; world up in site = row 2
         true = wrap_deg(math.degrees(math.atan2(-r[6], r[8])) - self._true0)
         return ImuSample(float(t), self.name, v[:3], v[3:], self.sign * angle, self.sign * true)
+
+    def _lowpassed_tilt(self, ax: float, az: float) -> float:
+        """Accelerometer tilt (deg, from the zero pose) after the firmware's low-pass, taken in
+        the frame of the filter's current angle: there gravity stands still while the segment
+        turns, so the low-pass smooths impacts without lagging the tilt (see
+        :mod:`exosim.sensors.fusion`)."""
+        phi = math.radians(self.filter.angle + self._tilt0)  # estimated absolute tilt
+        c, s = math.cos(phi), math.sin(phi)
+        w = self._acc_lp  # (x, z) specific force, g, rotated by the estimate to "upright"
+        a = self._lp_alpha
+        w[0] += a * (ax * c + az * s - w[0])
+        w[1] += a * (-ax * s + az * c - w[1])
+        return wrap_deg(math.degrees(phi + math.atan2(-w[0], w[1])) - self._tilt0)
 
     def _require_reset_ids(self) -> None:
         if not hasattr(self, "_site"):
