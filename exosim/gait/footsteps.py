@@ -35,7 +35,9 @@ import numpy as np
 
 EDGE_MARGIN_M = 0.035  # keep every contact point this far from an edge (>= 3 cm asked)
 RISER_GAP_M = 0.025  # heel contact this far from the riser wall behind (descent)
-TOE_RISER_GAP_M = 0.045  # toe contact this far from the next riser (ascent): room to lift
+TOE_RISER_GAP_M = 0.065  # toe contact this far from the next riser (ascent): room to lift
+ASCENT_TOE_GAP_M = 0.08  # preferred toe contact to the next riser (ascent); the ball spheres
+# carry a heel that overhangs the nosing behind
 DESCENT_HEEL_GAP_M = 0.07  # preferred heel contact to riser behind (descent): the toe may overhang
 START_X_M = -1.0  # the person stands here (pelvis above the feet' reference points)
 STAND_S = 0.8  # quiet standing before the first step, s
@@ -248,11 +250,11 @@ def place_on_tread(
     the ball. The riser walls (one ``rise`` below their nosing) only need ``RISER_GAP_M``.
     Ascent: a riser rises at ``x_front``; toe contact at least ``TOE_RISER_GAP_M`` from it,
     ball at least ``margin`` ahead of the nosing at ``x_back``; the heel contact either on the
-    tread or overhanging the nosing by at least ``margin``; preferred toe contact 5 cm from
-    the riser. Descent: a riser rises behind at ``x_back``; heel contact ``RISER_GAP_M`` from
-    it, ball at least ``margin`` before the nosing at ``x_front``; the toe contact either
-    on the tread or overhanging by at least ``margin``; preferred heel contact 4 cm from the
-    riser.
+    tread or overhanging the nosing by at least ``margin``; preferred toe contact
+    ``ASCENT_TOE_GAP_M`` from the riser. Descent: a riser rises behind at ``x_back``; heel
+    contact ``RISER_GAP_M`` from it, ball at least ``margin`` before the nosing at
+    ``x_front``; the toe contact either on the tread or overhanging by at least ``margin``;
+    preferred heel contact ``DESCENT_HEEL_GAP_M`` from the riser.
     Chooses the admissible position closest to the preferred one (the least violation of the
     rules if none is admissible). Raises TerrainError if the tread is too short for the ball.
     """
@@ -265,7 +267,7 @@ def place_on_tread(
     if ascent:
         viol += np.maximum(0, toe - (x_front - TOE_RISER_GAP_M))
         viol += np.maximum(0, margin - np.abs(heel - x_back))
-        pref = x_front - 0.05 + r - geo.toe_fwd
+        pref = x_front - ASCENT_TOE_GAP_M + r - geo.toe_fwd
     else:
         viol += np.maximum(0, x_back + RISER_GAP_M - heel)
         viol += np.maximum(0, margin - np.abs(toe - x_front))
@@ -416,7 +418,8 @@ def plan_footsteps(route, subject: Subject, rng: np.random.Generator) -> Footste
 
     # Times: each step takes the mean of the nominal step times of the two terrains it joins.
     n = len(xs)
-    labels, pitches = zip(*(terrain_at(v) for v in xs), strict=True)
+    # the terrain under the ball: on stair ascent the ankle may stand behind the nosing
+    labels, pitches = zip(*(terrain_at(v + geo.ball_fwd) for v in xs), strict=True)
     tread_of = {round(ax, 6): tr for ax, tr in anchors if tr > 0}
 
     def step_time(i):
