@@ -103,7 +103,7 @@ def test_mhe_is_the_thigh_minimum_within_each_stance_and_phase_is_linear():
     thigh = 20 * np.cos(2 * np.pi * (t - 0.5))  # minimum at 1.0, 2.0, 3.0 s
     hs, to = np.array([0.7, 1.7, 2.7]), np.array([1.3, 2.3, 3.3])
     mhe = tr.mhe_times(t, thigh, hs, to)
-    assert np.allclose(mhe, [1.0, 2.0, 3.0])
+    assert len(mhe) == 3 and np.allclose(mhe, [1.0, 2.0, 3.0])
     ph = tr.gait_phase(t, mhe)
     assert np.isnan(ph[t < 1.0]).all() and np.isnan(ph[t >= 3.0]).all()
     assert ph[np.argmin(abs(t - 1.25))] == pytest.approx(0.25)
@@ -114,7 +114,17 @@ def test_no_mhe_where_the_stance_starts_at_its_lowest():
     thigh = np.where(t < 1.0, 10.0 + 20 * t, 20 * np.cos(2 * np.pi * (t - 0.5)))
     hs, to = np.array([0.3, 1.7]), np.array([0.8, 2.3])  # stance 1 still flexing: no minimum
     mhe = tr.mhe_times(t, thigh, hs, to)
-    assert np.allclose(mhe, [2.0])
+    assert len(mhe) == 1 and np.allclose(mhe, [2.0])
+
+
+def test_stair_descent_mhe_at_contact_is_found():
+    """Stair descent: the thigh comes down from the swing onto its minimum at contact (+8 deg
+    at t = 1.0) and flexes through the stance; the minimum is the MHE although the stance
+    window itself starts at its lowest."""
+    t = np.arange(0, 2, 0.01)
+    thigh = np.where(t < 1.0, 8 + 40 * (1.0 - t) ** 2, 8 + 20 * (t - 1.0))
+    mhe = tr.mhe_times(t, thigh, np.array([1.02]), np.array([1.6]))
+    assert len(mhe) == 1 and mhe[0] == pytest.approx(1.0, abs=1e-9)
 
 
 def test_stance_slip_measures_displacement_of_spheres_in_contact():
