@@ -33,6 +33,7 @@ from exosim.subjects import Subject
 
 import numpy as np
 
+STAIRS = ("SA", "SD")
 EDGE_MARGIN_M = 0.035  # keep every contact point this far from an edge (>= 3 cm asked)
 RISER_GAP_M = 0.025  # heel contact this far from the riser wall behind (descent)
 TOE_RISER_GAP_M = 0.065  # toe contact this far from the next riser (ascent): room to lift
@@ -455,7 +456,9 @@ def plan_footsteps(route, subject: Subject, rng: np.random.Generator) -> Footste
                 times[i],
                 xs[i],
                 side_sign(side) * w + ys[i],
-                float(route.height_at(xs[i])),
+                # on stairs the plane of the tread under the ball (the ankle of an ascending
+                # foot may hang over the nosing behind), else the surface below the ankle
+                float(route.height_at(xs[i] + (geo.ball_fwd if labels[i] in STAIRS else 0.0))),
                 pitches[i],
                 labels[i],
                 False,

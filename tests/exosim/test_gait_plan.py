@@ -70,6 +70,8 @@ def test_feet_fully_on_treads(stair_plan):
             assert heel >= a + 0.02
             assert abs(toe - b) >= MARGIN - 1e-9
         assert f.label == ("SA" if asc else "SD")
+        # the footstep stands on its tread's plane, even with the ankle over the nosing
+        assert f.z == pytest.approx(STAIRS.height_at(0.5 * (a + b)), abs=1e-9)
 
 
 @pytest.mark.parametrize("route", [STAIRS, MIXED], ids=["stairs", "ramps"])
