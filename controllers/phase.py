@@ -311,6 +311,10 @@ class OscillatorConfig:
     # frequency and offset take a few strides to settle: ~10-20 % RMSE on a short walk)
     warmup_mhe: int = 3
     omega_bounds_hz: tuple[float, float] = (0.3, 1.6)  # stride frequency limits
+    # once strides are measured between MHEs, the frequency stays within this factor of
+    # theirs: an oscillator left free locks onto a slow sub-harmonic after a change of
+    # terrain (measured: 18-25 % phase RMSE on route.yaml, stuck at the 0.3 Hz bound)
+    omega_band: float = 1.3
     stride: StrideConfig = StrideConfig()
 
     def __post_init__(self) -> None:
@@ -320,6 +324,8 @@ class OscillatorConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ControllerConfigError(f"OscillatorConfig.{name} must be > 0, got {v!r}")
+        if not (math.isfinite(self.omega_band) and self.omega_band >= 1.0):
+            raise ControllerConfigError(f"omega_band must be >= 1, got {self.omega_band!r}")
         if not 0 < self.offset_weight <= 1:
             raise ControllerConfigError(
                 f"offset_weight must be in (0, 1], got {self.offset_weight!r}"
@@ -354,6 +360,9 @@ class AdaptiveOscillatorPhase:
         n = max(1, math.ceil(dt / c.substep_s - 1e-9))
         h = dt / n
         lo, hi = (TWO_PI * f for f in c.omega_bounds_hz)
+        if self.timer.strides:  # within a band about the MHE-measured stride frequency
+            w = TWO_PI / self.timer.stride_time_s
+            lo, hi = max(lo, w / c.omega_band), min(hi, w * c.omega_band)
         for _ in range(n):
             est = self.a0 + sum(a * math.sin(p) for a, p in zip(self.amps, self.phis, strict=True))
             f = theta - est

@@ -9,6 +9,7 @@ from controllers.errors import ControllerConfigError, ControllerInputError
 from controllers.phase import (
     ESTIMATORS,
     AdaptiveOscillatorPhase,
+    OscillatorConfig,
     PhasePortraitPhase,
     PortraitConfig,
     StrideConfig,
@@ -213,3 +214,20 @@ def test_learning_estimators_return_the_time_based_phase_while_warming_up():
         est = cls()
         e = _timer_feed(est, [1.0, 2.1], 2.65, lambda t: 20 * math.sin(2 * math.pi * t / 1.1))
         assert e.phase == pytest.approx(0.55 / 1.1, abs=1e-9)
+
+
+def test_oscillator_frequency_stays_near_the_measured_stride_frequency():
+    """MHEs 1.0 s apart measure the stride; a thigh signal that would drag a free oscillator
+    to a 0.3 Hz sub-harmonic cannot take its frequency outside ``omega_band`` of 1 Hz."""
+    cfg = OscillatorConfig(warmup_mhe=1)
+    est = AdaptiveOscillatorPhase(cfg)
+    dt = 0.01
+    for k in range(3000):
+        t = k * dt
+        theta = 20.0 * math.cos(2 * math.pi * 0.3 * t)  # slow: a free oscillator follows it
+        mhe = bool(k % 100 == 0 and k > 0)  # the strides measured between MHEs: 1.0 s
+        est.update(ThighSample(t, theta, 0.0), t, mhe)
+    f = est.omega / (2 * math.pi)
+    assert 1.0 / cfg.omega_band - 1e-9 <= f <= cfg.omega_band + 1e-9, f
+    with pytest.raises(ControllerConfigError, match="omega_band"):
+        OscillatorConfig(omega_band=0.8)
