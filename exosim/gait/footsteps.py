@@ -44,6 +44,7 @@ START_X_M = -1.0  # the person stands here (pelvis above the feet' reference poi
 STAND_S = 0.8  # quiet standing before the first step, s
 END_STAND_S = 1.0  # quiet standing after the last step, s
 END_MARGIN_M = 0.4  # the leading foot stops this far before the end of the route
+STOP_AFTER_M = 1.5  # ... or this far beyond it, on the end apron, after a last flight or ramp
 
 # Fraction of the stride (from foot contact) at which toe off and maximum hip extension
 # happen, per terrain (Bovi 2011 for LW/SA/SD; ramps interpolated from the literature).
@@ -387,6 +388,10 @@ def plan_footsteps(route, subject: Subject, rng: np.random.Generator) -> Footste
         zones.append((a - geo.toe_fwd - EDGE_MARGIN_M, b + geo.heel_back + 0.005))
     zones = _merge(zones)
     x_stop = x_route_end - END_MARGIN_M
+    if segs[-1][2] != "LW":  # a route that ends on stairs or a ramp: stop on the end apron,
+        # a few steps on (a stop straight off a flight must shed the descent in one step)
+        apron = float(getattr(route, "x_max", x_route_end)) - x_route_end
+        x_stop = max(x_stop, x_route_end + min(STOP_AFTER_M, apron - END_MARGIN_M))
     for lo, hi in zones:
         if lo < x_stop < hi:
             x_stop = lo - 0.01

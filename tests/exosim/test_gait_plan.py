@@ -277,3 +277,15 @@ def test_steps_off_a_flight_grow_gradually(stair_plan):
         for s in steps:
             assert s <= prev + 0.3 * L_lw * 1.02 + 1e-6, (x_end, steps, prev)
             prev = s
+
+
+def test_a_route_that_ends_on_a_flight_stops_on_the_apron():
+    """Nobody stops dead on the last step of a flight: the walk goes on a few steps onto the
+    level end apron (the route's own geometry: ``end_x`` and ``x_max``)."""
+    route = Route((Level(3.0), StairsDown(6, 0.16, 0.30)))
+    sub = get_subject("S01")
+    plan = plan_footsteps(route, sub, np.random.default_rng(2))
+    last = plan.footsteps[-1]
+    assert route.end_x + 0.5 < last.x < route.x_max
+    assert last.label == "LW"
+    assert route.height_at(last.x) == pytest.approx(route.height_at(route.x_max - 0.01))
