@@ -587,8 +587,11 @@ def _line_map(text: str, source: str) -> dict[str, int]:
     return lines
 
 
-def scenario_from_yaml(text: str, source: str = "<yaml>", stem: str = "scenario") -> Scenario:
-    """Parse scenario YAML ``text``; problems are reported against ``source``."""
+def scenario_from_yaml(
+    text: str, source: str = "<yaml>", stem: str = "scenario", seed: int | None = None
+) -> Scenario:
+    """Parse scenario YAML ``text``; problems are reported against ``source``. ``seed``
+    replaces the file's ``seed`` before parsing, so a ``random:`` terrain is drawn from it."""
     try:
         lines = _line_map(text, source)
         data = yaml.safe_load(text)
@@ -601,6 +604,8 @@ def scenario_from_yaml(text: str, source: str = "<yaml>", stem: str = "scenario"
         raise ScenarioError(source, [f"{where}invalid YAML: {what}"]) from None
     except yaml.YAMLError as exc:
         raise ScenarioError(source, [f"invalid YAML: {' '.join(str(exc).split())}"]) from None
+    if seed is not None and isinstance(data, dict):
+        data = {**data, "seed": seed}
     return _parse(data, source, stem, lines)
 
 
@@ -619,8 +624,11 @@ def resolve_scenario_path(path: str | Path) -> Path:
     return p
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Load and validate a scenario file (or a shipped scenario by name, e.g. ``"stairs"``)."""
+def load_scenario(path: str | Path, seed: int | None = None) -> Scenario:
+    """Load and validate a scenario file (or a shipped scenario by name, e.g. ``"stairs"``).
+
+    ``seed`` replaces the file's seed (the run's, and the route's where the terrain is
+    ``random:``): ``exosim walk scenarios/random.yaml --seed 3`` walks random route 3."""
     p = resolve_scenario_path(path)
     source = str(path)
     try:
@@ -629,7 +637,7 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(source, [f"cannot read the file: {exc.strerror or exc}"]) from None
     except UnicodeDecodeError as exc:
         raise ScenarioError(source, [f"not UTF-8 text (byte {exc.start})"]) from None
-    return scenario_from_yaml(text, source=source, stem=p.stem)
+    return scenario_from_yaml(text, source=source, stem=p.stem, seed=seed)
 
 
 # --- recipes ---------------------------------------------------------------------------------

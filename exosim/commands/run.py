@@ -56,7 +56,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--subject", default=None, help="override the scenario's subject")
-    p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="override the scenario's seed (a random: terrain is drawn from it)",
+    )
     p.add_argument(
         "--phase", default="oscillator", help="phase estimator: time|oscillator|portrait"
     )
@@ -66,7 +71,7 @@ def _scenario(args):
     from exosim.scenario import load_scenario
     from exosim.subjects import get_subject
 
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(args.scenario, seed=getattr(args, "seed", None))  # redraws random terrain
     if args.subject:
         sc = replace(sc, subject=get_subject(args.subject))
     return sc

@@ -40,7 +40,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("scenario", help="scenario YAML file or name")
     p.add_argument("--subject", default=None, help="override the scenario's subject (S01..S10)")
-    p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="override the scenario's seed (a random: terrain is drawn from it)",
+    )
     p.add_argument("--out", default="runs/walk", help="output folder (default runs/walk)")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout only")
     add_rerun_arguments(p)
@@ -65,7 +70,7 @@ def run_walk_command(args: argparse.Namespace) -> int:
     from exosim.scenario import load_scenario
     from exosim.subjects import get_subject
 
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(args.scenario, seed=args.seed)  # --seed redraws random terrain
     if args.subject:
         scenario = replace(scenario, subject=get_subject(args.subject))
     seed = scenario.seed if args.seed is None else int(args.seed)

@@ -238,3 +238,20 @@ def test_a_new_section_is_one_registry_entry(monkeypatch):
         scenario_from_dict(
             {"subject": "S01", "terrain": [{"level": {"length": 5}}], "controller": 3}
         )
+
+
+def test_a_seed_given_at_load_redraws_a_random_terrain():
+    """``load_scenario(path, seed=N)`` is the file with ``seed: N``: a ``random:`` terrain is
+    drawn from it (``exosim walk scenarios/random.yaml --seed N`` walks route N); a fixed
+    terrain keeps its segments."""
+    path = SCENARIOS_DIR / "random.yaml"
+    text = path.read_text()
+    assert "seed: 7" in text
+    s3 = load_scenario(path, seed=3)
+    same = scenario_from_yaml(text.replace("seed: 7", "seed: 3"), source=str(path))
+    assert s3.seed == 3 and s3.route.segments == same.route.segments
+    assert load_scenario(path, seed=4).route.segments != s3.route.segments
+    assert load_scenario(path).route.segments == load_scenario(path, seed=7).route.segments
+    level = SCENARIOS_DIR / "level.yaml"
+    assert load_scenario(level, seed=9).route == load_scenario(level).route
+    assert load_scenario(level, seed=9).seed == 9
