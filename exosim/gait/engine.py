@@ -35,6 +35,7 @@ from exosim import conventions as cv
 from exosim.errors import ConfigError
 from exosim.gait import balance as bal
 from exosim.gait import dynamics as dyn
+from exosim.gait.footsteps import STAIRS
 from exosim.gait.reference import reference_for_route
 from exosim.humanoid import ServoActuation, qualified, standing_pelvis_height
 
@@ -45,7 +46,6 @@ import numpy as np
 KP_PER_KG = dict(lumbar=12.0, hip=10.0, knee=10.0, ankle=10.0, shoulder=0.6, elbow=0.4)
 KD_RATIO_S = 0.04
 LEG_JOINTS = ("hip_flex", "hip_add", "hip_rot", "knee", "ankle_flex", "ankle_inv")
-STAIRS = ("SA", "SD")
 QD_MAX_RAD_S = 30.0  # reference joint rates beyond this are a defect of the reference: clipped
 PLAN_F_MAX_BW = 3.0  # planned root force / body weight beyond this is a reference defect: clipped
 PLAN_T_MAX_BWH = 0.3  # ... and planned root torque / (weight x height)

@@ -33,7 +33,7 @@ from exosim.subjects import Subject
 
 import numpy as np
 
-STAIRS = ("SA", "SD")
+STAIRS = ("SA", "SD")  # the stair labels (one foot per tread)
 EDGE_MARGIN_M = 0.035  # keep every contact point this far from an edge (>= 3 cm asked)
 RISER_GAP_M = 0.025  # heel contact this far from the riser wall behind (descent)
 TOE_RISER_GAP_M = 0.065  # toe contact this far from the next riser (ascent): room to lift
@@ -83,7 +83,7 @@ class LegGeometry:
             foot_length=seg.foot_length,
             ankle_height=seg.ankle_height,
             heel_back=seg.heel_to_ankle,
-            ball_fwd=0.73 * seg.foot_length - seg.heel_to_ankle,  # metatarsal heads
+            ball_fwd=seg.ball_x,  # metatarsal heads
             toe_fwd=seg.foot_length - seg.heel_to_ankle,
             hip_width=seg.hip_width,
             step_width=0.07 * seg.height,
@@ -190,7 +190,7 @@ def stair_flights(route) -> list[tuple[str, list[tuple[float, float]]]]:
     """
     out = []
     for x0, _x1, label, seg in route_segments(route):
-        if label in ("SA", "SD"):
+        if label in STAIRS:
             g = float(seg.tread)
             out.append((label, [(x0 + i * g, x0 + (i + 1) * g) for i in range(int(seg.steps))]))
     return out
@@ -233,7 +233,7 @@ def nominal_step(
     elif label == "RD":
         v *= 1.0 - 0.004 * abs(incline_deg)
         f *= 1.0 + 0.0075 * abs(incline_deg)  # ~0.99 Hz at 9 deg
-    elif label in ("SA", "SD"):
+    elif label in STAIRS:
         stride_t = float(np.clip(2.0 * tread_m / st.stair_speed_mps, 1.1, 1.4))
         return tread_m, 0.5 * stride_t
     else:
@@ -408,7 +408,7 @@ def plan_footsteps(route, subject: Subject, rng: np.random.Generator) -> Footste
     for ax, tread in anchors:
         while ax - x > 1e-9:
             lab, pitch = terrain_at(min(x + 0.5 * L_lw, ax))
-            if lab in ("SA", "SD") and tread > 0:
+            if lab in STAIRS and tread > 0:
                 L = tread
             else:
                 L = nominal_step(subject, lab, math.degrees(abs(pitch)))[0]

@@ -385,6 +385,7 @@ def _geometric_legs(plan, route, t, g, legs, rad, contact, ankle, pitch, foot_y,
             # of the swing, as the heel comes down to strike (humans: about 0.2-0.4 m/s at
             # contact); a shorter taper makes it hover, then drop at 2 m/s in the last 20 ms
             land = 0.12 if stairs else 0.30
+            lift_land = 0.08 if stairs else 0.2  # the lifts fade out a little later
             margin = clear * np.clip(np.minimum(u / 0.25, (1 - u) / land), 0, 1)
             pts = sole_points(geo)
 
@@ -407,12 +408,12 @@ def _geometric_legs(plan, route, t, g, legs, rad, contact, ankle, pitch, foot_y,
             toe_def = np.maximum(dfc[-1] - np.maximum(dfc[0], 0), 0)
             if toe_def.max() > 1e-4:
                 b_sw = b_sw + _lift_envelope(u, toe_def / (geo.toe_fwd + geo.heel_back) * 1.1,
-                                             land=0.08 if stairs else 0.2)  # fmt: skip
+                                             land=lift_land)  # fmt: skip
             for _ in range(3):
                 deficit = deficits(a_sw, b_sw).max(axis=0)
                 if deficit.max() < 1e-4:
                     break
-                a_sw[:, 1] += _lift_envelope(u, deficit + 0.002, land=0.08 if stairs else 0.2)
+                a_sw[:, 1] += _lift_envelope(u, deficit + 0.002, land=lift_land)
             dd = a_sw - hip[s][m][:, [0, 2]]
             qs[:, 0], qs[:, 1] = leg_ik(geo, dd[:, 0], dd[:, 1])
             qs[:, 2] = b_sw - (qs[:, 0] - qs[:, 1])
