@@ -329,6 +329,19 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
             cones[key] = friction_pyramid(nrm, mu)
         return cones[key]
 
+    # Terrain under every foot sphere of every tick in one vectorised lookup per quantity:
+    # per-tick calls cost ~0.2 ms each in Python overhead, a third of the whole pass.
+    sph = np.asarray(adr.sphere_geoms)  # (2, S)
+    c_xyz = np.empty((n,) + sph.shape + (3,))
+    for i in range(n):
+        d.qpos[:] = qpos[i]
+        mujoco.mj_kinematics(m, d)
+        c_xyz[i] = d.geom_xpos[sph]
+    cx = c_xyz[..., 0].ravel()
+    ground_all = route.height_at(cx).reshape(c_xyz.shape[:-1])
+    nrm_sph = route.normal_at(cx).reshape(c_xyz.shape)
+    pt_all = c_xyz - r * nrm_sph  # the contact point of each sphere on its surface
+    nrm_pt = route.normal_at(pt_all[..., 0].ravel()).reshape(c_xyz.shape)
     for i in range(n):
         d.qpos[:], d.qvel[:], d.qacc[:] = qpos[i], qvel[i], qacc[i]
         mujoco.mj_inverse(m, d)
@@ -347,7 +360,7 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
             qf = qf - Jeq.T @ lam
         # stance contacts: spheres of planned-stance feet that touch the surface
         qjoint[i] = qf[adr.joint_dof]
-        pts, bods, share, side_of = [], [], [], []
+        pts, nrms, bods, share, side_of = [], [], [], [], []
         for k, s in enumerate(cv.SIDES):
             if not S.contact[i, k]:
                 continue
@@ -357,20 +370,17 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
             w = 1.0 if f is None else load_share(t, -1.0 if f.standing else f.t_contact,
                                                  f.t_toe_off)  # fmt: skip
             shares[i, k] = w
-            c_all = d.geom_xpos[adr.sphere_geoms[k]]
-            ground = route.height_at(c_all[:, 0])  # one vectorised lookup for the foot
-            nrm_all = route.normal_at(c_all[:, 0])
-            for c, z, nrm in zip(c_all, ground, nrm_all, strict=True):
-                if c[2] - r - z < CONTACT_GAP_M:
-                    pts.append(c - r * nrm)
-                    bods.append(adr.foot_body[k])
-                    share.append(max(w, 0.02))
-                    side_of.append(k)
+            for j_s in np.flatnonzero(c_xyz[i, k, :, 2] - r - ground_all[i, k] < CONTACT_GAP_M):
+                pts.append(pt_all[i, k, j_s])
+                nrms.append(nrm_pt[i, k, j_s])
+                bods.append(adr.foot_body[k])
+                share.append(max(w, 0.02))
+                side_of.append(k)
         b = qf[root]
         qroot[i] = b
         if pts:
             J = _contact_jacobians(m, d, adr, pts, bods)  # (P, 3, nv)
-            E = [cone(nrm) for nrm in route.normal_at(np.array(pts)[:, 0])]
+            E = [cone(nrm) for nrm in nrms]
             # column c: generalized force of edge e of point p
             cols = np.concatenate([J[p].T @ E[p].T for p in range(len(pts))], axis=1)  # (nv, PE)
             cw = np.repeat(1.0 / np.array(share), N_EDGES) / (9.81 * 70.0 / 8)

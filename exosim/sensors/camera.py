@@ -213,6 +213,11 @@ class DepthCamera(Sensor):
             model.vis.map.zfar = 2 * self.max_depth_m / extent
         if self._renderer is None or self._renderer_model is not model:
             self.close()
+            # No multisampling: a depth sensor does not antialias, MuJoCo's depth readback
+            # comes out the same without it, and the resolve step of a 4x multisampled
+            # buffer doubled the cost of a frame under Mesa's software GL (8.5 -> 4.0 ms).
+            # (With RGB on, colour edges are no longer smoothed.)
+            model.vis.quality.offsamples = 0
             self._renderer = _make_renderer(model, self.size)
             self._renderer_model = model
             flags = self._renderer.scene.flags
