@@ -49,6 +49,9 @@ STOP_AFTER_M = 1.5  # ... or this far beyond it, on the end apron, after a last 
 # Fraction of the stride (from foot contact) at which toe off and maximum hip extension
 # happen, per terrain (Bovi 2011 for LW/SA/SD; ramps interpolated from the literature).
 DUTY = {"LW": 0.61, "SA": 0.67, "SD": 0.68, "RA": 0.62, "RD": 0.62}
+# A free step is at most the previous one plus this fraction of the level step: off a flight
+# the speed builds up over three steps (0.3: two steps, and the pelvis then surged).
+STEP_GROWTH_FRAC = 0.2
 MHE_FRACTION = {"LW": 0.52, "SA": 0.63, "SD": 0.36, "RA": 0.57, "RD": 0.53}
 
 
@@ -413,7 +416,7 @@ def plan_footsteps(route, subject: Subject, rng: np.random.Generator) -> Footste
             else:
                 L = nominal_step(subject, lab, math.degrees(abs(pitch)))[0]
             L *= 1.0 + 0.5 * var * float(np.clip(rng.standard_normal(), -2.5, 2.5))
-            cap = max(prev + 0.3 * L_lw, 0.6 * L)
+            cap = max(prev + STEP_GROWTH_FRAC * L_lw, 0.6 * L)
             s = _choose_step(x, ax, L, zones, cap)
             x += s
             if abs(x - ax) < 1e-6:

@@ -59,6 +59,12 @@ STAIR_CLEARANCE_M = 0.05  # planned sole clearance over stair nosings (>= 3 cm a
 STAIR_LEAD = {"SD": 0.25, "SA": 0.15}
 LEVEL_CLEARANCE_M = 0.02  # planned sole clearance over level ground and ramps
 STAND_KNEE_DEG = 2.0
+# Gaussian smoothing of the pelvis's forward path through its contact knots, s: the knots
+# jump where the templates' leg angles change with the terrain, and at 0.04 s the pelvis
+# surged to 1.6 m/s and braked at 0.5 g into a flight; 0.15 s halves those peaks (and the
+# residual force's p95 on route.yaml) while the hip stays within the legs' reach.
+PELVIS_X_SMOOTH_S = 0.15
+CONTACT_TOL_M = 0.002  # a planned sole sphere this close to its surface counts as touching
 COM_ABOVE_PELVIS = 0.03  # whole-body CoM above the pelvis origin, fraction of height
 JOINT_NAMES = tuple(cv.human_joint_names())
 _J = {n: i for i, n in enumerate(JOINT_NAMES)}
@@ -491,7 +497,13 @@ def build_reference(
     x_fin = 0.5 * (fs[-1].x + fs[-2].x)
     kt += [fs[-1].t_contact + 0.4, plan.t_end]
     kx += [x_fin, x_fin]
-    px = gaussian_filter1d(PchipInterpolator(kt, kx)(t), 0.04 / GRID_DT_S, mode="nearest")
+    px_knots = PchipInterpolator(kt, kx)(t)
+    px = gaussian_filter1d(px_knots, PELVIS_X_SMOOTH_S / GRID_DT_S, mode="nearest")
+    # quiet standing stays quiet: lightly smoothed up to the gait initiation, handed over
+    # to the smoother path in the half second after it
+    px_start = gaussian_filter1d(px_knots, 0.04 / GRID_DT_S, mode="nearest")
+    w_start = smoothstep((t - kt[1]) / 0.5)
+    px = px_start + w_start * (px - px_start)
 
     # Pelvis height through knots: low at each foot contact (as high as both legs reach with
     # the knee flexed >= 4 deg), high in mid single support (the stance knee at its template
@@ -769,9 +781,10 @@ class ReferenceTrajectory:
     def contact_points(self, t: float) -> np.ndarray:
         """(K, 3) world points, m, where the planned stance feet touch the ground at ``t``:
         the bottoms of the humanoid's sole contact spheres (heel at +-0.25, toe at +-0.35 of
-        the foot width, as :mod:`exosim.humanoid`), only the heel pair during the heel
-        rocker and only the front pair during push-off (foot pitch more than 0.03 rad from
-        the footstep's incline), none that hangs over a stair nosing. K is 0, 2, 4, 6 or 8."""
+        the foot width, as :mod:`exosim.humanoid`) that lie within ``CONTACT_TOL_M`` of the
+        footstep's surface plane (so only the heel pair during the heel rocker and only the
+        front pair once the heel has risen), none that hangs over a stair nosing. K is 0, 2,
+        4, 6 or 8."""
         st = self.sample(t)
         geo = self.plan.geometry
         r = geo.contact_inset
@@ -780,12 +793,18 @@ class ReferenceTrajectory:
             if not st.contact[k]:
                 continue
             on = [f for f in self.plan.of_side(s) if f.t_contact <= t <= f.t_toe_off]
-            rel = st.foot_pitch[k] - (on[-1].pitch if on else 0.0)
             beta = st.foot_pitch[k]
-            hx, tx = -geo.heel_back + r, geo.toe_fwd - r
-            use = [(hx, 0.25)] if rel > 0.03 else [(tx, 0.35)] if rel < -0.03 else [
-                (hx, 0.25), (tx, 0.35)]  # fmt: skip
             a = st.ankle_pos[k]
+            hx, tx = -geo.heel_back + r, geo.toe_fwd - r
+            use = []
+            for lx, fy in ((hx, 0.25), (tx, 0.35)):
+                dx, dz = rotate_xz(beta, lx, -geo.ankle_height + r)
+                if on:  # height of the sphere's bottom above the footstep's surface plane
+                    f = on[-1]
+                    above = a[2] + dz - r - (f.z + math.tan(f.pitch) * (a[0] + dx - f.x))
+                    if above > CONTACT_TOL_M:
+                        continue
+                use.append((lx, fy))
             # a heel or toe hanging over a nosing of its own tread touches nothing
             edges = [xe for xe, ze in self.plan.stair_edges if on and abs(ze - on[-1].z) < 1e-3]
             for lx, fy in use:

@@ -260,8 +260,9 @@ def test_vectorised_step_choice_equals_the_loop_rule():
 
 def test_steps_off_a_flight_grow_gradually(stair_plan):
     """Off the last tread a person does not take a full level stride at once: each free step
-    is at most the previous one plus 0.3 of the level step (the planner's growth rule, which
-    the candidate counts of the last steps before an anchor must obey as well)."""
+    is at most the previous one plus 0.2 of the level step, or 0.6 of a (jittered) level step
+    if that is more (the planner's growth rule, which the candidate counts of the last steps
+    before an anchor must obey as well)."""
     from exosim.gait.footsteps import nominal_step
 
     sub, plan = stair_plan
@@ -275,7 +276,7 @@ def test_steps_off_a_flight_grow_gradually(stair_plan):
         steps = np.diff(xs[i - 1 : i + 3])
         prev = xs[i - 1] - xs[i - 2]
         for s in steps:
-            assert s <= prev + 0.3 * L_lw * 1.02 + 1e-6, (x_end, steps, prev)
+            assert s <= max(prev + 0.2 * L_lw, 0.6 * 1.05 * L_lw) * 1.02 + 1e-6, (x_end, steps)
             prev = s
 
 
