@@ -8,9 +8,14 @@ The desired thigh trajectory of the current stride is the forecast made at its s
 
 with angles in rad, rates in rad/s, K in N m/rad, B in N m s/rad, the gains scheduled over
 the phase (:class:`PhaseSchedule`) and ``g`` the assistance ramp (in over the first strides,
-out on request). A new forecast replaces the old by a cross-fade of the two references over
-``crossfade_s``. The command passes :class:`controllers.safety.OutputStage` (fault envelope,
-saturation at the peak torque, rate limit, guard).
+out on request) times the divergence gain (:func:`divergence_gain`): when the thigh is far
+from the reference (low-passed ``|theta_d - theta|`` beyond ``divergence_deg[0]``), the
+reference is not what the person is doing (gait phase estimate off at a change of terrain,
+or a wrong forecast) and pulling harder would only fight the person, so the assistance
+fades out, to zero at ``divergence_deg[1]``. A new forecast replaces the old by a
+cross-fade of the two references over ``crossfade_s``. The command passes
+:class:`controllers.safety.OutputStage` (fault envelope, saturation at the peak torque, rate
+limit, guard).
 
 Example::
 
@@ -19,7 +24,8 @@ Example::
     >>> from controllers.phase import PhaseEstimate
     >>> impedance_torque(theta=0.1, omega=0.0, theta_ref=0.2, omega_ref=0.5, k=30.0, b=1.0)
     3.5
-    >>> ctl = ImpedanceController(ImpedanceConfig(ramp_in_strides=0, crossfade_s=0.0))
+    >>> ctl = ImpedanceController(
+    ...     ImpedanceConfig(ramp_in_strides=0, crossfade_s=0.0, divergence_deg=None))
     >>> ctl.set_forecast(np.full(100, 10.0) + 10 * np.sin(np.linspace(0, 2 * np.pi, 100)), t=0.0)
     True
     >>> for i in range(1, 101):  # 1 s at 100 Hz, thigh held at 0 deg, phase at 0.25
@@ -63,6 +69,22 @@ def impedance_torque(theta, omega, theta_ref, omega_ref, k, b, tau_ff=0.0):
             raise ControllerInputError(f"impedance gain {name} must be finite and >= 0, got {g!r}")
     out = k * (theta_ref - theta) + b * (omega_ref - omega) + tau_ff
     return float(out) if np.ndim(out) == 0 else out
+
+
+def divergence_gain(error_deg: float, full_deg: float, zero_deg: float) -> float:
+    """Share of the assistance kept at a thigh tracking error ``|error_deg|`` (deg).
+
+    1 up to ``full_deg``, 0 from ``zero_deg`` on, linear between (0 < full_deg < zero_deg).
+
+    >>> divergence_gain(-20.0, 15.0, 30.0)
+    0.6666666666666666
+    """
+    if not (math.isfinite(full_deg) and 0 < full_deg < zero_deg and math.isfinite(zero_deg)):
+        raise ControllerInputError(
+            f"divergence gain needs 0 < full_deg < zero_deg, got {full_deg!r}, {zero_deg!r}"
+        )
+    e = abs(require_finite("error_deg", error_deg))
+    return float(min(1.0, max(0.0, (zero_deg - e) / (zero_deg - full_deg))))
 
 
 @dataclass(frozen=True)
@@ -142,6 +164,12 @@ class ImpedanceConfig:
     ramp_out_s: float = 1.0  # and out after begin_ramp_out
     forecast_limits: ForecastLimits = field(default_factory=ForecastLimits)
     max_consecutive_rejects: int = 3  # then zero torque until a valid forecast comes
+    # (full, zero) deg: assistance fades out as the low-passed |theta_d - theta| grows from
+    # full to zero (None: off). Tracking error with the gait phase right (within 5 %) on
+    # route.yaml: median 3 deg, 90th percentile 12 deg; with the phase off by 20-60 %
+    # (oscillator at the stairs -> level -> ramp changes): median 16, p90 33 deg
+    divergence_deg: tuple[float, float] | None = (15.0, 30.0)
+    divergence_filter_s: float = 0.05  # time constant of the |error| low-pass, s
 
     def __post_init__(self) -> None:
         for name in ("k", "b"):
@@ -155,6 +183,16 @@ class ImpedanceConfig:
                 )
         if not (math.isfinite(self.crossfade_s) and self.crossfade_s >= 0):
             raise ControllerConfigError(f"crossfade_s must be >= 0, got {self.crossfade_s!r}")
+        dv = self.divergence_deg
+        if dv is not None and not (
+            len(dv) == 2 and all(math.isfinite(v) for v in dv) and 0 < dv[0] < dv[1]
+        ):
+            raise ControllerConfigError(
+                f"divergence_deg must be None or (full, zero) with 0 < full < zero, got {dv!r}"
+            )
+        f = self.divergence_filter_s
+        if not (math.isfinite(f) and f >= 0):
+            raise ControllerConfigError(f"divergence_filter_s must be >= 0, got {f!r}")
 
 
 class _Reference:
@@ -214,6 +252,8 @@ class ImpedanceController:
         self._was_ok = {"imu_ok": True, "camera_ok": True}
         self.last_reference: tuple[float, float] | None = None  # (theta_d rad, omega_d rad/s)
         self.last_command_nm = 0.0
+        self._div_err_deg = 0.0  # low-passed |theta_d - theta|, deg
+        self.divergence = 1.0  # last divergence gain
 
     @property
     def faults_handled(self) -> Counter[str]:
@@ -272,6 +312,20 @@ class ImpedanceController:
             self._was_ok[name] = ok
         return obs.sensors_ok
 
+    def _divergence(self, theta_d: float, dt: float) -> float:
+        """Divergence gain after this tick's tracking error (``config.divergence_deg``)."""
+        c = self.config
+        if c.divergence_deg is None:
+            return 1.0
+        err = math.degrees(abs(theta_d - self._last_theta))
+        a = 1.0 if c.divergence_filter_s == 0 else dt / (c.divergence_filter_s + dt)
+        self._div_err_deg += a * (err - self._div_err_deg)
+        g = divergence_gain(self._div_err_deg, *c.divergence_deg)
+        if g < 1.0 <= self.divergence:
+            self._counts["divergence_limited"] += 1
+        self.divergence = g
+        return g
+
     def step(self, obs: ControllerInput, dt: float) -> float:
         """Exo hip torque command, N m, + = flexion, after ``dt`` s ending at ``obs.t``."""
         dt = require_dt(dt)
@@ -293,8 +347,12 @@ class ImpedanceController:
             self.last_reference = (th_d, om_d)
             c = self.config
             tau_ff = 0.0 if c.tau_ff is None else c.tau_ff(phase)
-            command = gain * impedance_torque(
-                self._last_theta, self._last_omega, th_d, om_d, c.k(phase), c.b(phase), tau_ff
+            command = (
+                gain
+                * self._divergence(th_d, dt)
+                * impedance_torque(
+                    self._last_theta, self._last_omega, th_d, om_d, c.k(phase), c.b(phase), tau_ff
+                )
             )
         self.last_command_nm = command
         ok = sensors_ok and self._ref is not None and obs.phase.confidence > 0

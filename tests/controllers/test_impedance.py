@@ -12,6 +12,7 @@ from controllers.impedance import (
     ImpedanceConfig,
     ImpedanceController,
     PhaseSchedule,
+    divergence_gain,
     impedance_torque,
 )
 from controllers.phase import PhaseEstimate
@@ -29,6 +30,48 @@ def test_impedance_torque_by_hand():
         impedance_torque(0, 0, 0, 0, -5.0, 1.0)
     with pytest.raises(ControllerInputError, match="nan"):
         impedance_torque(0, 0, 0, 0, 1.0, float("nan"))
+
+
+def test_divergence_gain_by_hand():
+    # 1 up to 15 deg, 0 from 30 deg, linear between: (30 - |e|) / 15
+    got = [divergence_gain(e, 15.0, 30.0) for e in (0.0, 15.0, -20.0, 22.5, 30.0, 45.0)]
+    assert got == pytest.approx([1.0, 1.0, 2 / 3, 0.5, 0.0, 0.0])
+    with pytest.raises(ControllerInputError, match="20"):
+        divergence_gain(1.0, 20.0, 10.0)
+    with pytest.raises(ControllerInputError, match="nan"):
+        divergence_gain(math.nan, 15.0, 30.0)
+
+
+@pytest.mark.parametrize(
+    "err_deg, expect_nm",
+    [
+        (10.0, 30.0 * math.radians(10.0)),  # within 15 deg: the plain law, 5.24 N m
+        (20.0, 30.0 * math.radians(20.0) * 2 / 3),  # (30 - 20) / 15 of 10.47 N m
+        (35.0, 0.0),  # beyond 30 deg: transparent (the plain law would ask 18.3 N m)
+    ],
+)
+def test_assistance_fades_out_when_the_thigh_is_far_from_the_reference(err_deg, expect_nm):
+    ctl = ImpedanceController(ImpedanceConfig(divergence_deg=(15.0, 30.0), **FAST))
+    assert ctl.set_forecast(sine_forecast(10.0, 20.0), t=0.0)
+    # the thigh moves like the reference, err_deg below it: only the K term acts
+
+    def theta(t):
+        return math.radians(10 + 20 * math.sin(2 * math.pi * t) - err_deg)
+
+    def omega(t):
+        return math.radians(20 * 2 * math.pi * math.cos(2 * math.pi * t))
+
+    t, tau = drive(ctl, 3.0, 1.0, theta, omega)
+    assert np.max(np.abs(tau[t > 1.0] - expect_nm)) < 0.03  # grid-derivative error only
+    assert ctl.faults_handled["divergence_limited"] == (0 if err_deg < 15 else 1)
+
+
+def test_config_rejects_bad_divergence_band():
+    for bad in ((30.0, 15.0), (0.0, 10.0), (5.0, math.inf)):
+        with pytest.raises(ControllerConfigError, match="divergence_deg"):
+            ImpedanceConfig(divergence_deg=bad)
+    with pytest.raises(ControllerConfigError, match="divergence_filter_s"):
+        ImpedanceConfig(divergence_filter_s=-0.1)
 
 
 def test_phase_schedule_linear_wraps_and_smooth_is_periodic():
@@ -97,7 +140,7 @@ def test_steady_torque_matches_the_impedance_law():
 
 def test_saturation_and_rate_limit_are_held():
     lim = TorqueLimits(peak_torque_nm=15.0, rate_limit_nm_per_s=300.0)
-    ctl = ImpedanceController(ImpedanceConfig(limits=lim, **FAST))
+    ctl = ImpedanceController(ImpedanceConfig(limits=lim, divergence_deg=None, **FAST))
     ctl.set_forecast(sine_forecast(60.0, 20.0), t=0.0)  # 60 deg above: ~30 N m asked
     t, tau = drive(ctl, 2.0, 1.0, theta_rad=0.0)
     assert np.max(np.abs(tau)) <= 15.0

@@ -112,7 +112,8 @@ def run_with_dropout(ctl, kind, start_s=2.0, duration_s=0.3):
 
 @pytest.mark.parametrize("kind, timeout", [("imu", 0.03), ("camera", 0.2)])
 def test_sensor_dropout_ramps_torque_down_in_time_and_back(kind, timeout):
-    ctl = ImpedanceController(ImpedanceConfig(ramp_in_strides=0.0))
+    # the thigh held 30-50 deg off the reference: the divergence fade is off for this test
+    ctl = ImpedanceController(ImpedanceConfig(ramp_in_strides=0.0, divergence_deg=None))
     ctl.set_forecast(sine_forecast(40, 10), 0.0)  # ~17-20 N m asked for the thigh at 0
     t, tau, wd, ok, last_data = run_with_dropout(ctl, kind, start_s=2.0, duration_s=0.5)
     declared = t[np.argmax(~ok & (t > 1.0))]
