@@ -289,14 +289,7 @@ class LoopRun:
 def build_forecast_fn(config: LoopConfig, engine) -> Callable[..., np.ndarray]:
     """``forecast_fn`` for :class:`ExoAssist`: the named forecaster, or the oracle."""
     if config.forecaster == ORACLE:
-        from exosim.gait.truth import ORACLE_LEAD_S
-
-        def oracle(side, kin, img_prev, img_next, t_mhe):
-            # the engine's intention for the stride that starts at this MHE (its reference clock)
-            tau = max(engine.tau - ORACLE_LEAD_S, 0.0)
-            return engine.reference.intended_thigh_next_stride(side, tau)
-
-        return oracle
+        return oracle_forecast_fn(engine)
     from forecaster import load_forecaster
 
     fc = load_forecaster(config.forecaster, config.checkpoint)
@@ -306,6 +299,29 @@ def build_forecast_fn(config: LoopConfig, engine) -> Callable[..., np.ndarray]:
         return fc.predict(kin, img_prev, img_next, terrain=upcoming_label(engine, side))
 
     return learned
+
+
+def oracle_forecast_fn(engine) -> Callable[..., np.ndarray]:
+    """The oracle ``forecast_fn``: the engine's intended thigh angle for the stride that starts
+    at this MHE (on its reference clock), in the thigh IMU's frame.
+
+    The IMU's angle is zero at the standing calibration pose, the reference's thigh angle is
+    the thigh's inclination (about +4 deg while standing), so the oracle is the intention
+    minus the reference's thigh angle at its start (the pose the world calibrates in), deg.
+    Without it every oracle forecast sits ~4 deg above what the controller measures.
+    """
+    from exosim.gait.truth import ORACLE_LEAD_S
+
+    zero: dict[str, float] = {}
+
+    def oracle(side, kin, img_prev, img_next, t_mhe):
+        ref = engine.reference
+        if side not in zero:
+            zero[side] = float(np.asarray(ref.thigh_deg(side, ref.t0)).reshape(-1)[0])
+        tau = max(engine.tau - ORACLE_LEAD_S, 0.0)
+        return np.asarray(ref.intended_thigh_next_stride(side, tau), float) - zero[side]
+
+    return oracle
 
 
 def _rerun_extras(rows: dict[str, list]) -> dict[str, float]:

@@ -7,7 +7,7 @@ import json
 from exosim import conventions as cv
 from exosim.errors import ConfigError
 from exosim.faults import Fault
-from exosim.loop import ImuBuffer, LoopConfig, run_closed_loop
+from exosim.loop import ImuBuffer, LoopConfig, oracle_forecast_fn, run_closed_loop
 from exosim.scenario import scenario_from_dict
 from exosim.scoring import pearson, resample, score
 from exosim.sensors.imu import ImuSample
@@ -42,6 +42,27 @@ def test_pure_helpers():
         Fault("imu_dropout", 1.0, 0.0)
     with pytest.raises(ConfigError, match="controller"):
         LoopConfig(controller="pid")
+
+
+def test_oracle_is_the_intention_in_the_imus_calibration_frame():
+    class Ref:  # standing thigh 4 deg (left) / 3 deg (right); intention 10 deg + 0.01 per sample
+        t0 = 0.0
+
+        def thigh_deg(self, side, ts):
+            return np.full(np.size(ts), 4.0 if side == "left" else 3.0)
+
+        def intended_thigh_next_stride(self, side, t):
+            self.asked = t
+            return 10.0 + 0.01 * np.arange(100)
+
+    class Engine:
+        reference = Ref()
+        tau = 2.0
+
+    fn = oracle_forecast_fn(Engine())
+    np.testing.assert_allclose(fn("left", None, None, None, 1.9), 6.0 + 0.01 * np.arange(100))
+    np.testing.assert_allclose(fn("right", None, None, None, 1.9)[0], 7.0)
+    assert Engine.reference.asked == pytest.approx(2.0 - 0.15)  # ORACLE_LEAD_S before tau
 
 
 def test_imu_buffer_cuts_the_forecasters_19_channels():
