@@ -286,10 +286,13 @@ class LoopRun:
     peak_torque_limit_nm: float
 
 
-def build_forecast_fn(config: LoopConfig, engine) -> Callable[..., np.ndarray]:
-    """``forecast_fn`` for :class:`ExoAssist`: the named forecaster, or the oracle."""
+def build_forecast_fn(
+    config: LoopConfig, engine, clock: Callable[[], float] | None = None
+) -> Callable[..., np.ndarray]:
+    """``forecast_fn`` for :class:`ExoAssist`: the named forecaster, or the oracle
+    (``clock()``: simulation time now, s; see :func:`oracle_forecast_fn`)."""
     if config.forecaster == ORACLE:
-        return oracle_forecast_fn(engine)
+        return oracle_forecast_fn(engine, clock)
     from forecaster import load_forecaster
 
     fc = load_forecaster(config.forecaster, config.checkpoint)
@@ -301,25 +304,56 @@ def build_forecast_fn(config: LoopConfig, engine) -> Callable[..., np.ndarray]:
     return learned
 
 
-def oracle_forecast_fn(engine) -> Callable[..., np.ndarray]:
-    """The oracle ``forecast_fn``: the engine's intended thigh angle for the stride that starts
-    at this MHE (on its reference clock), in the thigh IMU's frame.
+def oracle_stride_window(
+    planned_mhe: np.ndarray, tau_mhe: float, t_end: float
+) -> tuple[float, float]:
+    """(start, duration), s of reference time, of the oracle's stride for an MHE detected at
+    reference time ``tau_mhe``: it starts there and lasts as long as the planned stride that
+    starts at the planned MHE nearest to it (``planned_mhe``: the leg's planned MHE times,
+    increasing). After the last planned MHE it runs to ``t_end`` (at least 0.5 s).
 
-    The IMU's angle is zero at the standing calibration pose, the reference's thigh angle is
-    the thigh's inclination (about +4 deg while standing), so the oracle is the intention
-    minus the reference's thigh angle at its start (the pose the world calibrates in), deg.
-    Without it every oracle forecast sits ~4 deg above what the controller measures.
+    The person's thigh minimum comes 0.05-0.2 s before the plan's MHE (0.18 s on stairs, the
+    thigh's minimum is flat there); a stride cut from the planned MHE is that much out of
+    phase with the controller's phase, which starts at the detected MHE.
+
+    >>> oracle_stride_window(np.array([1.0, 2.0, 3.25]), 1.75, 9.0)
+    (1.75, 1.25)
     """
-    from exosim.gait.truth import ORACLE_LEAD_S
+    m = np.asarray(planned_mhe, float)
+    if m.size == 0:
+        return float(tau_mhe), max(float(t_end) - float(tau_mhe), 0.5)
+    k = int(np.argmin(np.abs(m - tau_mhe)))
+    dur = m[k + 1] - m[k] if k + 1 < m.size else float(t_end) - float(tau_mhe)
+    return float(tau_mhe), float(max(dur, 0.5))
 
+
+def oracle_forecast_fn(engine, clock: Callable[[], float] | None = None):
+    """The oracle ``forecast_fn``: the engine's intended thigh angle (deg, (100,)) for the
+    stride that starts at the detected MHE ``t_mhe``, in the thigh IMU's frame.
+
+    - timing: the stride starts at the reference time of the detected MHE (the engine's
+      clock now, less the detection delay ``clock() - t_mhe``; the clock runs within 25 %
+      of real time) and lasts as long as the planned stride (:func:`oracle_stride_window`),
+      sampled at 100 points uniform in time; ``clock`` None: the MHE is taken to be now;
+    - angle: the IMU's angle is zero at the standing calibration pose, the reference's is
+      the thigh's inclination (about +4 deg while standing), so the reference's thigh angle
+      at its start (the pose the world calibrates in) is subtracted.
+
+    Measured on route.yaml, S08 seed 3, zero torque, 26 strides in the first 18 s: a
+    forecast's RMSE against the stride the thigh IMU then measured was 4-20 deg (median 10,
+    16-19 on stairs) cut from planned MHE to MHE without the offset, 1.4-10 (median 3.6) now.
+    """
     zero: dict[str, float] = {}
 
     def oracle(side, kin, img_prev, img_next, t_mhe):
         ref = engine.reference
         if side not in zero:
             zero[side] = float(np.asarray(ref.thigh_deg(side, ref.t0)).reshape(-1)[0])
-        tau = max(engine.tau - ORACLE_LEAD_S, 0.0)
-        return np.asarray(ref.intended_thigh_next_stride(side, tau), float) - zero[side]
+        delay = max(clock() - float(t_mhe), 0.0) if clock is not None else 0.0
+        tau_mhe = max(float(engine.tau) - delay, float(ref.t0))
+        a, dur = oracle_stride_window(ref.mhe_times(side), tau_mhe, ref.t_end)
+        ts = a + dur * np.arange(100) / 100.0
+        return np.asarray(ref.thigh_deg(side, ts), float) - zero[side]
 
     return oracle
 
@@ -384,7 +418,11 @@ def run_closed_loop(
         obs = world.reset(seed=seed)
         limits = TorqueLimits.from_exo(scenario.exo)
         assist = ExoAssist(
-            config, limits, build_forecast_fn(config, engine), world.timing.control_dt_s, faults
+            config,
+            limits,
+            build_forecast_fn(config, engine, clock=lambda: float(world.data.time)),
+            world.timing.control_dt_s,
+            faults,
         )
         truth = TruthRecorder(world, engine)
         rec = recorder_factory(world) if recorder_factory is not None else None

@@ -7,7 +7,13 @@ import json
 from exosim import conventions as cv
 from exosim.errors import ConfigError
 from exosim.faults import Fault
-from exosim.loop import ImuBuffer, LoopConfig, oracle_forecast_fn, run_closed_loop
+from exosim.loop import (
+    ImuBuffer,
+    LoopConfig,
+    oracle_forecast_fn,
+    oracle_stride_window,
+    run_closed_loop,
+)
 from exosim.scenario import scenario_from_dict
 from exosim.scoring import pearson, resample, score
 from exosim.sensors.imu import ImuSample
@@ -44,25 +50,39 @@ def test_pure_helpers():
         LoopConfig(controller="pid")
 
 
+def test_oracle_stride_window_starts_at_the_detected_mhe_and_lasts_the_planned_stride():
+    planned = np.array([1.0, 2.1, 3.3])
+    assert oracle_stride_window(planned, 2.0, 9.0) == (2.0, pytest.approx(1.2))  # nearest 2.1
+    assert oracle_stride_window(planned, 1.2, 9.0) == (1.2, pytest.approx(1.1))  # nearest 1.0
+    assert oracle_stride_window(planned, 3.2, 5.0) == (3.2, pytest.approx(1.8))  # last: to end
+    assert oracle_stride_window(planned, 3.2, 3.4) == (3.2, 0.5)  # at least 0.5 s
+    assert oracle_stride_window(np.array([]), 1.0, 4.0) == (1.0, 3.0)
+
+
 def test_oracle_is_the_intention_in_the_imus_calibration_frame():
-    class Ref:  # standing thigh 4 deg (left) / 3 deg (right); intention 10 deg + 0.01 per sample
-        t0 = 0.0
+    class Ref:  # standing thigh 4 deg (left) / 3 deg (right); the thigh angle = 10 t deg
+        t0, t_end = 0.0, 20.0
 
         def thigh_deg(self, side, ts):
-            return np.full(np.size(ts), 4.0 if side == "left" else 3.0)
+            ts = np.asarray(ts, float).reshape(-1)
+            return 10.0 * ts + (4.0 if side == "left" else 3.0) * (ts == 0.0)
 
-        def intended_thigh_next_stride(self, side, t):
-            self.asked = t
-            return 10.0 + 0.01 * np.arange(100)
+        def mhe_times(self, side):
+            return np.array([1.0, 2.2, 3.2])
 
     class Engine:
         reference = Ref()
-        tau = 2.0
+        tau = 2.3  # reference clock now
 
-    fn = oracle_forecast_fn(Engine())
-    np.testing.assert_allclose(fn("left", None, None, None, 1.9), 6.0 + 0.01 * np.arange(100))
-    np.testing.assert_allclose(fn("right", None, None, None, 1.9)[0], 7.0)
-    assert Engine.reference.asked == pytest.approx(2.0 - 0.15)  # ORACLE_LEAD_S before tau
+    now = [5.1]
+    fn = oracle_forecast_fn(Engine(), clock=lambda: now[0])
+    # the MHE was detected 0.2 s ago (t_mhe 4.9): reference time 2.1, nearest planned MHE 2.2,
+    # planned stride 1.0 s: samples at 2.1 + 0.01 i, i.e. 21 + 0.1 i deg, less 4 deg
+    got = fn("left", None, None, None, 4.9)
+    np.testing.assert_allclose(got, 21.0 + 0.1 * np.arange(100) - 4.0)
+    np.testing.assert_allclose(fn("right", None, None, None, 4.9)[0], 21.0 - 3.0)
+    # without a clock the MHE is taken to be now: starts at tau 2.3
+    np.testing.assert_allclose(oracle_forecast_fn(Engine())("left", None, None, None, 0)[0], 19.0)
 
 
 def test_imu_buffer_cuts_the_forecasters_19_channels():
