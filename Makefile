@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 run: setup
-	$(VENV)/bin/exosim demo
+	$(VENV)/bin/exosim run
 
 # The closed-loop regression gate (scenarios/ci/, about a minute on 2 cores), then the suite;
 # pytest's summary is the last line CI sees.
