@@ -44,8 +44,9 @@ Sites
 Contact: only the six foot spheres per foot (``heel_med/lat``, ``toe_med/lat``,
 ``ball_med/lat``) collide, with contype ``conventions.FOOT_CONTYPE`` / conaffinity
 ``TERRAIN_CONTYPE``: they touch the terrain (contype 1) and nothing of the person. Their
-priority 1 makes their solref (``FOOT_SOLREF``: 0.005 s, 1), solimp and friction (1.0) win
-over the terrain's in every foot contact.
+priority 1 makes their solref (``FOOT_SOLREF``: 0.005 s, 1; with joint servos the direct
+stiffness and damping ``FOOT_SOLREF_SERVO``, see there), solimp and friction (1.0) win over the
+terrain's in every foot contact.
 Actuators: one ``<motor>`` ``m_<joint>`` (gear 1, N m, + along the joint's sign) per human
 hinge, in ``conventions.human_joint_names()`` order, limited to
 ``JOINT_TORQUE_NM_PER_KG[joint] * M``; or, with a :class:`ServoActuation`, one servo
@@ -85,15 +86,37 @@ TISSUE_DENSITY = 1050.0  # kg/m^3, for the visual (skin) radii of the limbs only
 
 # --- joint mechanics ----------------------------------------------------------------------------
 # Passive viscous damping, N m s/rad, and armature (reflected rotor-like inertia), kg m^2:
-# small, physical values; the armature also keeps light distal joints stable at 2 ms.
+# small, physical values; the armature also keeps light distal joints stable at 2 ms. The
+# ankle's 0.02 (was 0.01) is for the foot contacts: it is inertia the contact solver sees,
+# where the servos' damping is not (see FOOT_SOLREF_SERVO).
 JOINT_DAMPING = dict(lumbar=1.0, hip=0.5, knee=0.3, ankle=0.3, shoulder=0.2, elbow=0.1)
-JOINT_ARMATURE = dict(lumbar=0.02, hip=0.02, knee=0.01, ankle=0.01, shoulder=0.005, elbow=0.003)
+JOINT_ARMATURE = dict(lumbar=0.02, hip=0.02, knee=0.01, ankle=0.02, shoulder=0.005, elbow=0.003)
 
 
 # Sphere geoms of each foot: heel, toe tip and ball (the metatarsal heads: what a forefoot
 # stands on when the heel overhangs a stair nosing, as it does on stair ascent).
 FOOT_CONTACTS = ("heel_med", "heel_lat", "toe_med", "toe_lat", "ball_med", "ball_lat")
-FOOT_SOLREF = (0.005, 1.0)  # s, damping ratio: stiff enough that landings stay within ~1 cm
+FOOT_SOLREF = (0.005, 1.0)  # s, damping ratio (torque motors): MuJoCo's time-constant form
+# With joint servos (ServoActuation, the gait engine) the feet use a direct stiffness and
+# damping instead: FOOT_SOLREF_SERVO = (-k, -b), k in 1/s^2, b in 1/s (MuJoCo divides them by
+# dmax^2 and dmax). Why: MuJoCo sizes a contact's force for its reference acceleration
+# aref = -b v - k d(r) r with the plain mass matrix M, but implicitfast then integrates the
+# servos' damping kd with M + dt kd (google-deepmind/mujoco#3443), so only the fraction
+# rho = A(M + dt kd) / A(M) of aref is achieved (A: the contact's inverse inertia). A toe
+# strike mostly turns the foot about the ankle, whose inertia (0.019 kg m^2 with the old 0.01
+# armature) is a seventh of dt kd_ankle (0.002 s x ~1 N m s/rad/kg x 72 kg = 0.14): rho was
+# 0.11-0.17 over a strike (measured, route.yaml S01). With the time-constant form (b dt dmax
+# = 0.8, which MuJoCo's refsafe keeps <= 1) a 3-3.8 m/s stair-descent toe strike sank 15-18
+# mm and bounced (effective damping ratio sqrt(rho) = 0.4). The fix works on both factors:
+# the ankle armature 0.02 raises rho there to ~0.17, and b rises to 0.8 of the bound of the
+# damper's semi-implicit Euler step, b dt dmax < 2, so a mode nothing damps (rho = 1) stays
+# bounded (|1 - b dt dmax| = 0.6: it rebounds at up to 0.6 of its speed, why torque motors
+# keep FOOT_SOLREF). k stays the time-constant form's 1/timeconst^2 (10x k made the stance
+# foot ring and the walk fall). Static penetration is unchanged: microns, (1 - d) g / (d^2 k)
+# for a body resting on a sphere. Tried on route.yaml S01-S10: b at 0.7 of the bound alone
+# left 11-13 mm dips; 0.9 alone fell twice on the last stair descent; armature 0.03-0.07 with
+# b at 0.7 or the old solref fell on S03's first stair descent.
+FOOT_SOLREF_SERVO = (-40000.0, -800.0)  # k = 1/0.005^2; b dt dmax = 1.6 at world's 2 ms step
 
 
 def foot_contact_geom_names(side: str) -> list[str]:
@@ -257,6 +280,10 @@ def build_humanoid(subject: Subject, actuation: ServoActuation | None = None) ->
         _build_arm(model, subject.sex, g, mass, side)
         _build_leg(model, subject.sex, g, mass, side)
 
+    if actuation is not None:  # the servos' implicit damping hides most of aref: see above
+        for side in cv.SIDES:
+            for name in foot_contact_geom_names(side):
+                _find(model, "geom", name).solref = list(FOOT_SOLREF_SERVO)
     names = cv.human_joint_names()
     if actuation is not None and len(actuation.kp_nm_per_rad) != len(names):
         raise ValueError(

@@ -14,6 +14,9 @@ from exosim import conventions as cv
 from exosim.config import ExoConfig
 from exosim.humanoid import (
     FOOT_CONTACTS,
+    FOOT_SOLREF,
+    FOOT_SOLREF_SERVO,
+    ServoActuation,
     attach_to_arena,
     build_humanoid,
     build_subject_model,
@@ -246,7 +249,7 @@ def test_only_the_feet_collide_and_all_geoms_are_grouped(s01):
         if g in foot:
             assert (model.geom_contype[g], model.geom_conaffinity[g]) == (2, 1)
             assert model.geom_priority[g] > 0  # its stiff solref wins in every contact
-            assert model.geom_solref[g][0] <= 0.01
+            assert tuple(model.geom_solref[g]) == FOOT_SOLREF  # torque motors
         else:
             assert model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0
     # two foot geoms never collide with each other: neither's contype meets the other's affinity
@@ -328,6 +331,75 @@ def test_stands_on_a_floor_with_small_penetration_and_no_slip():
     assert -data.contact.dist.min() < 0.002  # penetration, m
     assert np.linalg.norm(heel[1][:2] - heel[0][:2]) < 1e-3  # slip over 2 s, m
     assert data.qpos[2] == pytest.approx(standing_pelvis_height(subject), abs=0.003)
+
+
+def _impedance(r: float, solimp) -> float:
+    """MuJoCo's constraint impedance d(r) (XML reference, solimp): dmin at r = 0 to dmax at
+    r = width along the polynomial sigmoid with its midpoint and power, typed in by hand."""
+    dmin, dmax, width, mid, power = solimp
+    x = min(max(r / width, 0.0), 1.0)
+    if x <= mid:
+        y = x**power / mid ** (power - 1)
+    else:
+        y = 1 - (1 - x) ** power / (1 - mid) ** (power - 1)
+    return dmin + y * (dmax - dmin)
+
+
+def _servo_foot_sphere():
+    """The compiled left heel sphere of S01 built with joint servos: (size, solref, solimp)."""
+    n = len(cv.human_joint_names())
+    model, _, _ = compile_root(
+        build_humanoid(get_subject("S01"), ServoActuation((1.0,) * n, (1.0,) * n))
+    )
+    g = model.geom("heel_med_l").id
+    return float(model.geom_size[g][0]), model.geom_solref[g].copy(), model.geom_solimp[g].copy()
+
+
+def test_servo_feet_use_the_direct_contact_damping_within_its_stable_bound():
+    """With servos the spheres' solref is the direct (-k, -b) pair; the damper's semi-implicit
+    step v' = v (1 - b dt dmax) must contract every mode, servo-damped or not: b dt dmax < 2."""
+    _, solref, solimp = _servo_foot_sphere()
+    assert tuple(solref) == FOOT_SOLREF_SERVO
+    k, b = -solref[0] / solimp[1] ** 2, -solref[1] / solimp[1]
+    assert b * 0.002 * solimp[1] < 2.0  # 0.002 s: the world's physics step
+    assert k == pytest.approx(1 / (solimp[1] * FOOT_SOLREF[0]) ** 2)  # the time-constant k
+
+
+@pytest.mark.parametrize("servo", [False, True])
+def test_a_loaded_foot_sphere_rests_at_the_penetration_mujoco_predicts(servo):
+    """A body resting on one foot sphere sinks until the soft contact holds it: at rest
+    0 = d aref + (1 - d) a0 with aref = K d(r) r and a0 = -g, so r = (1 - d) g / (d^2 K)
+    (MuJoCo, Computation: soft constraints), K = 1/(dmax timeconst dampratio)^2 for the
+    time-constant solref and K = -solref[0] / dmax^2 for the direct one. The body's mass does
+    not enter: 80 kg, the whole person on one sphere, rests as deep as 1 kg."""
+    if servo:
+        radius, solref, solimp = _servo_foot_sphere()
+        big_k = -solref[0] / solimp[1] ** 2
+    else:
+        model, _, _ = compile_root(build_humanoid(get_subject("S01")))
+        g = model.geom("heel_med_l").id
+        radius, solref, solimp = model.geom_size[g][0], model.geom_solref[g], model.geom_solimp[g]
+        big_k = 1 / (solimp[1] * solref[0] * solref[1]) ** 2
+    r = 0.0
+    for _ in range(100):  # fixed point of r = (1 - d(r)) g / (d(r)^2 K)
+        d = _impedance(r, solimp)
+        r = (1 - d) * 9.81 / (d * d * big_k)
+    arena = mjcf.RootElement(model="drop")
+    arena.option.timestep = 0.002
+    arena.option.integrator = "implicitfast"
+    arena.option.cone = "elliptic"
+    arena.worldbody.add("geom", type="plane", size=[1, 1, 0.1])
+    body = arena.worldbody.add("body", pos=[0, 0, radius])
+    body.add("freejoint")
+    body.add("inertial", pos=[0, 0, 0], mass=80.0, diaginertia=[1, 1, 1])
+    body.add("geom", type="sphere", size=[radius], solref=list(solref), solimp=list(solimp),
+             priority=1)  # fmt: skip
+    model, data, _ = compile_root(arena)
+    for _ in range(1000):  # 2 s: settled
+        mujoco.mj_step(model, data)
+    assert data.ncon == 1
+    assert -data.contact[0].dist == pytest.approx(r, rel=1e-3)
+    assert r < 2e-5  # m: microns; the walk's centimetre dips are all strikes (humanoid.py)
 
 
 def test_attached_names_and_root_pose():
