@@ -417,7 +417,15 @@ def plan_footsteps(route, subject: Subject, rng: np.random.Generator) -> Footste
                 L = nominal_step(subject, lab, math.degrees(abs(pitch)))[0]
             L *= 1.0 + 0.5 * var * float(np.clip(rng.standard_normal(), -2.5, 2.5))
             cap = max(prev + STEP_GROWTH_FRAC * L_lw, 0.6 * L)
-            s = _choose_step(x, ax, L, zones, cap)
+            try:
+                s = _choose_step(x, ax, L, zones, cap)
+            except TerrainError:  # no foothold clear of the edges within the growth cap
+                # and the nominal step (short, a tread, just before a flight): a level step,
+                # else one step straight onto the fixed foothold
+                try:
+                    s = _choose_step(x, ax, L_lw, zones, 1.4 * L_lw)
+                except TerrainError:
+                    s = ax - x
             x += s
             if abs(x - ax) < 1e-6:
                 x = ax

@@ -278,7 +278,7 @@ def test_short_level_walk_does_not_fall(short_walk):
     a = run.truth.arrays()
     assert not run.engine.fell
     assert a["truth/pelvis_xyz"][-1, 0] - a["truth/pelvis_xyz"][0, 0] > 2.5  # m in 5 s
-    assert a["truth/penetration_m"].max() < 0.015
+    assert a["truth/penetration_m"].max() < 0.010  # the gait engine's target (issue 3)
     # the residual stays within its clip; the feet carry the body on average
     w = run.engine.mass * G
     assert np.linalg.norm(a["truth/residual_n"], axis=1).max() <= 0.30 * w + 1e-6

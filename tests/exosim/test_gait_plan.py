@@ -3,6 +3,8 @@ the literature bands of shared/reference/gait.md, not against the planner's inte
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from exosim.errors import TerrainError
 from exosim.gait import plan_footsteps
 from exosim.gait.templates import THIGH_BANDS, template_for
@@ -290,3 +292,17 @@ def test_a_route_that_ends_on_a_flight_stops_on_the_apron():
     assert route.end_x + 0.5 < last.x < route.x_max
     assert last.label == "LW"
     assert route.height_at(last.x) == pytest.approx(route.height_at(route.x_max - 0.01))
+
+
+@pytest.mark.parametrize("seed,subject", [(1, "S01"), (10, "S03"), (26, "S10"), (36, "S01")])
+def test_random_routes_always_get_a_plan(seed, subject):
+    """Every drawn building route can be walked: where the growth rule and the edge margins
+    leave no foothold before a flight, the planner takes a longer step (or steps straight onto
+    the tread) instead of giving up. These draws once ended in "no admissible footstep"."""
+    from exosim.scenario import load_scenario
+
+    sc = load_scenario(Path(__file__).parents[2] / "scenarios" / "random.yaml", seed=seed)
+    plan = plan_footsteps(sc.route, get_subject(subject), np.random.default_rng(sc.seed))
+    xs = [f.x for f in plan.footsteps if not f.standing]
+    assert xs[-1] > sc.route.end_x - 2.0  # it gets to the end of the route
+    assert all(b >= a - 1e-9 for a, b in zip(xs[:-1], xs[1:], strict=False))  # onwards only
