@@ -286,10 +286,10 @@ def test_short_level_walk_does_not_fall(short_walk):
 
 
 @pytest.mark.xfail(
-    reason="measured gap (reference 93d1f63): this 4 m walk is mostly start and stop; it "
-    "meets F (0.069/0.19 bw) but torque p95 is 0.067 bwh (target 0.05): the stop's last "
-    "second sits at the 0.08 clip (pitch). Full level.yaml meets F, T p95 0.053 is just "
-    "above 0.05; ramps.yaml meets all three (T p95 0.040)",
+    reason="measured gap (code 286c16f): this 4 m walk is mostly start and stop; it "
+    "meets F (0.055/0.19 bw) but torque p95 is 0.066 bwh (target 0.05): the stop's last "
+    "second sits at the 0.08 clip (pitch). Full level.yaml meets all three (F 0.034/0.062, "
+    "T p95 0.032)",
     strict=False,
 )
 def test_short_level_walk_residual_within_targets(short_walk):
