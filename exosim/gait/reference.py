@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 from exosim import conventions as cv
 from exosim.gait.com import BodyPose, G, body_com, lateral_lipm
-from exosim.gait.footsteps import Footstep, FootstepPlan, LegGeometry, plan_footsteps
+from exosim.gait.footsteps import STAIRS, Footstep, FootstepPlan, LegGeometry, plan_footsteps
 from exosim.gait.ik import (  # noqa: F401  (re-exported: the reference's geometry helpers)
     foot_point,
     hermite5,
@@ -385,7 +385,7 @@ def _geometric_legs(plan, route, t, g, legs, rad, contact, ankle, pitch, foot_y,
             dd = a_sw - hip[s][m][:, [0, 2]]
             qs[:, 0], qs[:, 1] = leg_ik(geo, dd[:, 0], dd[:, 1])
             qs[:, 2] = b_sw - (qs[:, 0] - qs[:, 1])
-            stairs = f0.label in ("SA", "SD") or f1.label in ("SA", "SD")
+            stairs = f0.label in STAIRS or f1.label in STAIRS
             clear = STAIR_CLEARANCE_M if stairs else LEVEL_CLEARANCE_M
             # the margin tapers to 0 at contact; on level ground and ramps over the last 30 %
             # of the swing, as the heel comes down to strike (humans: about 0.2-0.4 m/s at
@@ -796,20 +796,15 @@ class ReferenceTrajectory:
             beta = st.foot_pitch[k]
             a = st.ankle_pos[k]
             hx, tx = -geo.heel_back + r, geo.toe_fwd - r
-            use = []
-            for lx, fy in ((hx, 0.25), (tx, 0.35)):
-                dx, dz = rotate_xz(beta, lx, -geo.ankle_height + r)
-                if on:  # height of the sphere's bottom above the footstep's surface plane
-                    f = on[-1]
-                    above = a[2] + dz - r - (f.z + math.tan(f.pitch) * (a[0] + dx - f.x))
-                    if above > CONTACT_TOL_M:
-                        continue
-                use.append((lx, fy))
             # a heel or toe hanging over a nosing of its own tread touches nothing
             edges = [xe for xe, ze in self.plan.stair_edges if on and abs(ze - on[-1].z) < 1e-3]
-            for lx, fy in use:
+            for lx, fy in ((hx, 0.25), (tx, 0.35)):
                 dx, dz = rotate_xz(beta, lx, -geo.ankle_height + r)
                 px = a[0] + dx
+                if on:  # height of the sphere's bottom above the footstep's surface plane
+                    f = on[-1]
+                    if a[2] + dz - r - (f.z + math.tan(f.pitch) * (px - f.x)) > CONTACT_TOL_M:
+                        continue
                 if any((on[-1].x - xe) * (px - xe) < 0 for xe in edges):
                     continue
                 for sg in (1.0, -1.0):

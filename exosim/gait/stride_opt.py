@@ -390,6 +390,7 @@ def solve_reference_legs(
     geometric pelvis ``px``, ``pz`` (the initial guess).
     """
     from exosim.gait import reference as rf
+    from exosim.gait.footsteps import STAIRS
     from exosim.gait.ik import leg_ik, smoothstep
 
     from scipy.interpolate import CubicSpline
@@ -440,7 +441,7 @@ def solve_reference_legs(
                 ids[m, 0], ids[m, 1] = j, j + 1
                 ws[m, 0], ws[m, 1] = 1 - sm, sm
                 means[m, 0], means[m, 1] = mean_of[j], mean_of[j + 1]
-                stairs = f.label in ("SA", "SD") or nxt.label in ("SA", "SD")
+                stairs = f.label in STAIRS or nxt.label in STAIRS
                 c0 = STAIR_CLEARANCE_M if stairs else LEVEL_CLEARANCE_M
                 w_land = cfg.land_taper_sd if nxt.label == "SD" else 0.12
                 taper = np.clip(np.minimum(u / 0.25, (1 - u) / w_land), 0, 1)
