@@ -139,7 +139,42 @@ def _fast_path(x: torch.Tensor) -> bool:
         and x.device.type == "cpu"
         and not torch.jit.is_tracing()
         and not torch.onnx.is_in_onnx_export()
+        and not torch.compiler.is_compiling()  # dynamo / export: inductor packs on its own
     )
+
+
+# Linear layers at least this large (weights, float32 elements: 1 MiB) take oneDNN's
+# pre-packed kernel on the CPU inference path. MKL's sgemm behind ``F.linear`` is slow for the
+# few rows (14-38 tokens) of batch-1 inference and the paper's weights don't fit in cache:
+# packing once into oneDNN's blocked layout takes the paper config from ~130 to ~100 ms on one
+# thread (BENCHMARKS.md). Below this size the plain call is as fast (the small config).
+PACK_MIN_WEIGHTS = 1 << 18
+_HAS_ONEDNN_LINEAR = torch.backends.mkldnn.is_available() and hasattr(
+    torch.ops.mkldnn, "_linear_pointwise"
+)
+
+
+class PackedLinear(nn.Linear):
+    """``nn.Linear`` whose CPU inference uses a cached oneDNN copy of the weight.
+
+    The same parameters and state dict as ``nn.Linear`` (checkpoints don't change); training,
+    autograd, tracing and export take the plain path. The packed copy is rebuilt whenever the
+    weight changes (an optimiser step bumps its version).
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        w = self.weight
+        if not (_HAS_ONEDNN_LINEAR and w.numel() >= PACK_MIN_WEIGHTS and _fast_path(x)):
+            return F.linear(x, w, self.bias)
+        x2 = x.reshape(-1, x.shape[-1])
+        key = (w.data_ptr(), w._version)
+        if getattr(self, "_packed_key", None) != key:
+            self._packed = torch.ops.mkldnn._reorder_linear_weight(w.detach(), x2.shape[0])
+            self._packed_key = key
+        y = torch.ops.mkldnn._linear_pointwise(
+            x2.contiguous(), self._packed, self.bias, "none", [], ""
+        )
+        return y.reshape(*x.shape[:-1], w.shape[0])
 
 
 class Attention(nn.Module):
@@ -148,8 +183,8 @@ class Attention(nn.Module):
     def __init__(self, dim: int, n_heads: int):
         super().__init__()
         self.n_heads = n_heads
-        self.qkv = nn.Linear(dim, 3 * dim, bias=True)
-        self.proj = nn.Linear(dim, dim)
+        self.qkv = PackedLinear(dim, 3 * dim, bias=True)
+        self.proj = PackedLinear(dim, dim)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         b, n, d = x.shape
@@ -167,8 +202,8 @@ class Block(nn.Module):
         self.norm1 = nn.LayerNorm(dim)
         self.attn = Attention(dim, n_heads)
         self.norm2 = nn.LayerNorm(dim)
-        self.fc1 = nn.Linear(dim, mlp_ratio * dim)
-        self.fc2 = nn.Linear(mlp_ratio * dim, dim)
+        self.fc1 = PackedLinear(dim, mlp_ratio * dim)
+        self.fc2 = PackedLinear(mlp_ratio * dim, dim)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x = x + self.attn(self.norm1(x))

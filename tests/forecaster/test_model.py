@@ -105,3 +105,31 @@ def test_inference_patch_matmul_equals_the_conv():
         with torch.inference_mode():
             fast = emb(img)
         torch.testing.assert_close(fast, conv, rtol=1e-5, atol=1e-5)
+
+
+def test_packed_linear_inference_equals_the_plain_linear():
+    """The oneDNN-packed inference path gives nn.Linear's numbers, at any row count, and
+    follows the weight when it changes (as after an optimiser step)."""
+    import torch
+
+    from forecaster.model import PACK_MIN_WEIGHTS, PackedLinear
+
+    torch.manual_seed(0)
+    layer = PackedLinear(512, 1024)
+    assert layer.weight.numel() >= PACK_MIN_WEIGHTS  # takes the packed path
+    for shape in ((14, 512), (2, 38, 512), (1, 512)):
+        x = torch.randn(*shape)
+        plain = torch.nn.functional.linear(x, layer.weight, layer.bias).detach()
+        with torch.inference_mode():
+            fast = layer(x)
+        assert fast.shape == plain.shape
+        torch.testing.assert_close(fast, plain, rtol=1e-5, atol=1e-5)
+    with torch.no_grad():
+        layer.weight.mul_(-2.0)
+        x = torch.randn(5, 512)
+        torch.testing.assert_close(
+            layer(x), torch.nn.functional.linear(x, layer.weight, layer.bias), rtol=1e-5, atol=1e-5
+        )
+    x = torch.randn(3, 512, requires_grad=True)
+    layer(x).sum().backward()  # training keeps autograd
+    assert x.grad is not None and layer.weight.grad is not None
