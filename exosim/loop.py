@@ -353,7 +353,7 @@ def oracle_forecast_fn(engine, clock: Callable[[], float] | None = None):
         tau_mhe = max(float(engine.tau) - delay, float(ref.t0))
         a, dur = oracle_stride_window(ref.mhe_times(side), tau_mhe, ref.t_end)
         ts = a + dur * np.arange(100) / 100.0
-        return np.asarray(ref.thigh_deg(side, ts), float) - zero[side]
+        return np.asarray(engine.intended_thigh_deg(side, ts), float) - zero[side]
 
     return oracle
 

@@ -159,6 +159,15 @@ class GaitEngine:
         qd_ref = np.clip(qvel[:, self.adr.joint_dof], -QD_MAX_RAD_S, QD_MAX_RAD_S)
         self._ctrl_pos = q_ref + self.kd * qd_ref / self.kp  # (N, J) servo set point, no torque
         self._q_ref = q_ref
+        # what the servos are asked for differs from the reference's thigh by the joint-rate
+        # limit and the swing lift; the thigh inclination moves one for one with the hip
+        # flexion set point (the pelvis is the same), so keep that difference per leg, deg
+        raw_q = ref.sample_many(self.t_grid).q
+        names = cv.human_joint_names()
+        self._thigh_delta = {}
+        for s in cv.SIDES:
+            j = names.index(cv.sided("hip_flex", s))
+            self._thigh_delta[s] = np.degrees(q_ref[:, j] - raw_q[:, j])
         self._com, self._com_vel = reference_com(m, qpos, h.pelvis, self.dt_c)
         self._contact = S.contact.astype(bool)
         self._pel_pos = qpos[:, h.root_qpos : h.root_qpos + 3]
@@ -205,6 +214,18 @@ class GaitEngine:
         self._ctrl_steps = np.tile(c0, (self.substeps, 1))
         d.ctrl[self._acts] = c0
         d.xfrc_applied[h.pelvis] = 0.0
+
+    def intended_thigh_deg(self, side: str, ts) -> np.ndarray:
+        """The thigh angle (deg, + = flexion) the engine asks leg ``side`` for at reference
+        times ``ts`` (s): the reference's thigh with the servo set point's joint-rate limit
+        (``EngineConfig.joint_rate_max_rad_s``) and swing lift applied.
+
+        On stair ascent the reference thigh flexes at 600-890 deg/s just after toe off;
+        the set point (and so the person) follows at most the joint-rate limit.
+        """
+        ts = np.asarray(ts, float).reshape(-1)
+        ref = self.reference.thigh_deg(side, ts)
+        return ref + np.interp(ts, self.t_grid, self._thigh_delta[side])
 
     def _check_servos(self, model, acts, subject) -> None:
         kp, kd = servo_gains(subject.mass_kg, self.config)

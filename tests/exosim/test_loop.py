@@ -74,15 +74,19 @@ def test_oracle_is_the_intention_in_the_imus_calibration_frame():
         reference = Ref()
         tau = 2.3  # reference clock now
 
+        def intended_thigh_deg(self, side, ts):  # the set point: 0.5 deg above after 1 s
+            ts = np.asarray(ts, float).reshape(-1)
+            return self.reference.thigh_deg(side, ts) + 0.5 * (ts > 1.0)
+
     now = [5.1]
     fn = oracle_forecast_fn(Engine(), clock=lambda: now[0])
     # the MHE was detected 0.2 s ago (t_mhe 4.9): reference time 2.1, nearest planned MHE 2.2,
     # planned stride 1.0 s: samples at 2.1 + 0.01 i, i.e. 21 + 0.1 i deg, less 4 deg
     got = fn("left", None, None, None, 4.9)
-    np.testing.assert_allclose(got, 21.0 + 0.1 * np.arange(100) - 4.0)
-    np.testing.assert_allclose(fn("right", None, None, None, 4.9)[0], 21.0 - 3.0)
+    np.testing.assert_allclose(got, 21.0 + 0.1 * np.arange(100) - 4.0 + 0.5)
+    np.testing.assert_allclose(fn("right", None, None, None, 4.9)[0], 21.0 - 3.0 + 0.5)
     # without a clock the MHE is taken to be now: starts at tau 2.3
-    np.testing.assert_allclose(oracle_forecast_fn(Engine())("left", None, None, None, 0)[0], 19.0)
+    np.testing.assert_allclose(oracle_forecast_fn(Engine())("left", None, None, None, 0)[0], 19.5)
 
 
 def test_imu_buffer_cuts_the_forecasters_19_channels():
