@@ -41,6 +41,8 @@ from exosim.errors import ConfigError
 from exosim.io import write_json
 from exosim.sweep import Case
 
+from controllers.phase import DEFAULT_ESTIMATOR
+
 CI_DIR = Path(__file__).resolve().parents[1] / "scenarios" / "ci"
 DEFAULT_BASELINE = CI_DIR / "baseline.json"
 DEFAULT_FORECASTERS = ("oracle", "last-stride")
@@ -252,7 +254,7 @@ def entry_from_row(row: Mapping[str, Any]) -> dict[str, Any]:
 def case_from_entry(e: Mapping[str, Any]) -> Case:
     return Case(scenario=e["scenario_file"], subject=e["subject"], seed=e["seed"],
                 forecaster=e["forecaster"], controller=e["controller"],
-                phase_estimator=e.get("phase_estimator", "oscillator"),
+                phase_estimator=e.get("phase_estimator", DEFAULT_ESTIMATOR),
                 impedance_k=e.get("impedance_k"), impedance_b=e.get("impedance_b"))  # fmt: skip
 
 

@@ -28,6 +28,8 @@ from typing import Any
 from exosim import conventions as cv
 from exosim.errors import ConfigError
 
+from controllers.phase import DEFAULT_ESTIMATOR
+
 BACKENDS = ("process", "ray", "serial")
 ZERO = "zero"
 GROUPS = ("overall", *cv.TERRAIN_LABELS, "transitions")
@@ -63,7 +65,7 @@ class Case:
     forecaster: str = "oracle"
     controller: str = "impedance"
     checkpoint: str | None = None
-    phase_estimator: str = "oscillator"
+    phase_estimator: str = DEFAULT_ESTIMATOR
     impedance_k: float | None = None
     impedance_b: float | None = None
 
@@ -169,7 +171,7 @@ def case_id(scenario_name: str, subject: str, seed: int, case: Case) -> str:
         parts.append(f"k={case.impedance_k:g}")
     if case.impedance_b is not None:
         parts.append(f"b={case.impedance_b:g}")
-    if case.phase_estimator != "oscillator":
+    if case.phase_estimator != DEFAULT_ESTIMATOR:
         parts.append(f"phase={case.phase_estimator}")
     return "/".join(parts)
 

@@ -20,6 +20,9 @@ from exosim import conventions as cv
 from exosim.io import write_json, write_npz
 from exosim.recordings import add_rerun_arguments
 
+# controllers.phase.ESTIMATORS (a test keeps the two equal)
+PHASE_ESTIMATORS = ("aligned", "oscillator", "portrait", "time")
+
 DEFAULT_SCENARIO = "route"
 
 
@@ -63,7 +66,10 @@ def _common(p: argparse.ArgumentParser) -> None:
         help="override the scenario's seed (a random: terrain is drawn from it)",
     )
     p.add_argument(
-        "--phase", default="oscillator", help="phase estimator: time|oscillator|portrait"
+        "--phase",
+        default="aligned",
+        choices=PHASE_ESTIMATORS,
+        help="phase estimator (default aligned: the forecast-aligned phase)",
     )
 
 

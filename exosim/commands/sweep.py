@@ -22,6 +22,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from exosim.commands.run import PHASE_ESTIMATORS
+
 DEFAULT_SCENARIO = "scenarios/ci/level_short.yaml"
 
 
@@ -37,7 +39,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--forecasters", default="oracle", help="comma list (default oracle)")
     p.add_argument("--controllers", default="impedance", help="impedance,spline,zero")
     p.add_argument("--checkpoint", default=None, help="checkpoint of a learned forecaster")
-    p.add_argument("--phase", default="oscillator", help="phase estimator")
+    p.add_argument(
+        "--phase",
+        default="aligned",
+        choices=PHASE_ESTIMATORS,
+        help="phase estimator (default aligned)",
+    )
     p.add_argument("--backend", default="process", choices=("process", "ray", "serial"))
     p.add_argument("--workers", type=int, default=2, help="processes / Ray CPUs (default 2)")
     p.add_argument("--ray-address", default=None, help="an existing Ray cluster (ray://...)")

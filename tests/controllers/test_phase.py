@@ -9,12 +9,15 @@ from controllers.errors import ControllerConfigError, ControllerInputError
 from controllers.phase import (
     ESTIMATORS,
     AdaptiveOscillatorPhase,
+    AlignConfig,
+    ForecastAlignedPhase,
     OscillatorConfig,
     PhasePortraitPhase,
     PortraitConfig,
     StrideConfig,
     ThighSample,
     TimeBasedPhase,
+    align_stride_time,
     phase_portrait_angle,
     phase_rmse_pct,
     time_based_phase,
@@ -93,6 +96,7 @@ LIMITS = {
     "time": (2.5, 9.0, 2.0),
     "oscillator": (1.5, 6.0, 1.5),
     "portrait": (3.5, 6.0, 3.5),
+    "aligned": (2.5, 9.0, 2.0),  # without forecasts (none fed here) it is the time-based phase
 }
 
 
@@ -231,3 +235,71 @@ def test_oscillator_frequency_stays_near_the_measured_stride_frequency():
     assert 1.0 / cfg.omega_band - 1e-9 <= f <= cfg.omega_band + 1e-9, f
     with pytest.raises(ControllerConfigError, match="omega_band"):
         OscillatorConfig(omega_band=0.8)
+
+
+# --- forecast-aligned phase --------------------------------------------------------------------
+def run_with_forecasts(est, walk, forecast_of):
+    """Like ``run``; at every MHE the estimator confirms, ``forecast_of(t_mhe)`` (deg, (100,))
+    is handed over as that stride's reference (what the closed loop does)."""
+    out = np.empty((len(walk.t), 2))
+    for i, (t, a, r) in enumerate(zip(walk.t, walk.angle_deg, walk.rate_dps, strict=True)):
+        e = est.update(ThighSample(t, a, r), t)
+        if e.event is not None:
+            est.set_reference(forecast_of(e.event.t), e.event.t)
+        out[i] = e.phase, e.stride_time_s
+    return out
+
+
+def test_aligned_phase_follows_a_cadence_change_that_time_based_misses(transition):
+    """A cadence step 1.1 -> 0.85 s with a higher swing: given each stride's shape (not its
+    duration) the forecast-aligned phase stays within a few % where the time-based one,
+    still timing with the old strides, is off by ~10 %."""
+    f = hip_cycle()
+    gain, offset = step_fn(T_CHANGE, 1.0, 1.3, 0.5), step_fn(T_CHANGE, 0.0, 8.0, 0.5)
+    u = np.arange(100) / 100
+
+    def shape(t_mhe):  # the stride's true shape: what a perfect forecaster would give
+        return float(offset(t_mhe + 0.5)) + float(gain(t_mhe + 0.5)) * f(u)
+
+    aligned = run_with_forecasts(ForecastAlignedPhase(), transition, shape)
+    timed = run(TimeBasedPhase(), transition)
+    after = (transition.t > T_CHANGE) & (transition.t < T_CHANGE + 5 * 0.85)
+    steady = (transition.t > 15) & (transition.t < T_CHANGE)
+    err_aligned = phase_rmse_pct(aligned[after, 0], transition.phase[after])
+    err_timed = phase_rmse_pct(timed[after, 0], transition.phase[after])
+    print(f"after the change: aligned {err_aligned:.2f} %, time-based {err_timed:.2f} %")
+    assert err_timed > 5.0  # the case is hard for the time-based phase
+    assert err_aligned < 0.5 * err_timed and err_aligned < 4.0
+    assert phase_rmse_pct(aligned[steady, 0], transition.phase[steady]) < 2.5
+    assert np.all((aligned[:, 0] >= 0) & (aligned[:, 0] < 1))
+
+
+def test_align_stride_time_ignores_a_constant_offset_and_uses_the_prior_early():
+    f = hip_cycle()(np.arange(100) / 100)
+    ts = np.arange(0.0, 0.7, 0.01)
+    truth = np.interp(ts / 1.25, np.arange(100) / 100, f)
+    exact = AlignConfig(prior_weight=0.0, bias_samples=0.0)  # the offset fitted in full
+    T, rms = align_stride_time(ts, truth + 6.0, f, prior_s=1.0, config=exact)  # 6 deg above
+    assert T == pytest.approx(1.25, abs=0.01) and rms < 0.2  # linear interpolation
+    T, _ = align_stride_time(ts, truth, f, prior_s=1.0)  # defaults: the prior pulls a little
+    assert 1.15 < T < 1.27
+    # two samples say little: the prior wins
+    T2, _ = align_stride_time(ts[:2], truth[:2], f, prior_s=1.0)
+    assert T2 == pytest.approx(1.0, abs=0.1)
+    with pytest.raises(ControllerConfigError):
+        AlignConfig(t_min_s=2.0, t_max_s=1.0)
+
+
+def test_aligned_phase_rejects_invalid_and_stale_forecasts():
+    est = ForecastAlignedPhase()
+    w = synth_walk(6.0, seed=4)
+    mhe = []
+    for t, a, r in zip(w.t, w.angle_deg, w.rate_dps, strict=True):
+        e = est.update(ThighSample(t, a, r), t)
+        if e.event is not None:
+            mhe.append(e.event.t)
+    good = hip_cycle()(np.arange(100) / 100)
+    assert not est.set_reference(np.full(100, np.nan), mhe[-1])  # the guard's NaN check
+    assert not est.set_reference(good[:50], mhe[-1])  # wrong shape
+    assert not est.set_reference(good, mhe[-1] - 1.0)  # the previous stride's, late
+    assert est.set_reference(good, mhe[-1])

@@ -60,12 +60,13 @@ def test_oracle_stride_window_starts_at_the_detected_mhe_and_lasts_the_planned_s
 
 
 def test_oracle_is_the_intention_in_the_imus_calibration_frame():
-    class Ref:  # standing thigh 4 deg (left) / 3 deg (right); the thigh angle = 10 t deg
-        t0, t_end = 0.0, 20.0
+    class Ref:  # V-shaped thigh, 10 deg/s from its minima at the planned MHEs; standing (t 0)
+        t0, t_end = 0.0, 20.0  # at 10 + 4 deg (left) / 10 + 3 deg (right)
 
         def thigh_deg(self, side, ts):
             ts = np.asarray(ts, float).reshape(-1)
-            return 10.0 * ts + (4.0 if side == "left" else 3.0) * (ts == 0.0)
+            v = 10.0 * np.min(np.abs(ts[:, None] - self.mhe_times(side)[None, :]), axis=1)
+            return v + (4.0 if side == "left" else 3.0) * (ts == 0.0)
 
         def mhe_times(self, side):
             return np.array([1.0, 2.2, 3.2])
@@ -81,12 +82,16 @@ def test_oracle_is_the_intention_in_the_imus_calibration_frame():
     now = [5.1]
     fn = oracle_forecast_fn(Engine(), clock=lambda: now[0])
     # the MHE was detected 0.2 s ago (t_mhe 4.9): reference time 2.1, nearest planned MHE 2.2,
-    # planned stride 1.0 s: samples at 2.1 + 0.01 i, i.e. 21 + 0.1 i deg, less 4 deg
+    # planned stride 1.0 s: 2.1 .. 3.1, whose ends move to the intended minima 2.2 and 3.2
+    # (within ORACLE_SNAP_S); samples at 2.2 + 0.01 i, the set point's 0.5 deg on top, less
+    # the standing 14 deg
     got = fn("left", None, None, None, 4.9)
-    np.testing.assert_allclose(got, 21.0 + 0.1 * np.arange(100) - 4.0 + 0.5)
-    np.testing.assert_allclose(fn("right", None, None, None, 4.9)[0], 21.0 - 3.0 + 0.5)
-    # without a clock the MHE is taken to be now: starts at tau 2.3
-    np.testing.assert_allclose(oracle_forecast_fn(Engine())("left", None, None, None, 0)[0], 19.5)
+    i = np.arange(100)
+    np.testing.assert_allclose(got, 10.0 * np.minimum(0.01 * i, 1.0 - 0.01 * i) + 0.5 - 14.0)
+    np.testing.assert_allclose(fn("right", None, None, None, 4.9)[0], 0.5 - 13.0, atol=1e-9)
+    # without a clock the MHE is taken to be now: tau 2.3, whose window snaps to 2.2 .. 3.2
+    fn_now = oracle_forecast_fn(Engine())
+    np.testing.assert_allclose(fn_now("left", None, None, None, 0)[0], 0.5 - 14.0, atol=1e-9)
 
 
 def test_imu_buffer_cuts_the_forecasters_19_channels():

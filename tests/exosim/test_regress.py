@@ -120,7 +120,7 @@ def _row(case="ci_x/S01/seed1/oracle/impedance", sha="abc", **metrics):
     return {
         "case": case, "scenario": "ci_x", "scenario_file": "scenarios/ci/x.yaml",
         "scenario_sha256": sha, "subject": "S01", "seed": 1, "forecaster": "oracle",
-        "controller": "impedance", "phase_estimator": "oscillator", "impedance_k": None,
+        "controller": "impedance", "phase_estimator": "aligned", "impedance_k": None,
         "impedance_b": None, **m,
     }  # fmt: skip
 
