@@ -585,7 +585,13 @@ class AlignConfig:
     toward 0 while few samples are in); the prior is the time-based stride time.
     """
 
-    stride: StrideConfig = field(default_factory=StrideConfig)
+    # a deeper trough within 35 % of a stride after the confirmed MHE moves the MHE there
+    # once it is 0.25 deg deeper (StrideConfig: 1 deg, 25 %): the MHE is the stance's
+    # lowest angle, and on ramp and stair descent the first of two troughs 0.15-0.2 s apart
+    # is confirmed first (route.yaml S08 seed 3, offline: phase RMSE 7.7 -> 6.9 %)
+    stride: StrideConfig = field(
+        default_factory=lambda: StrideConfig(revise_margin_deg=0.25, revise_frac=0.35)
+    )
     t_min_s: float = 0.6  # candidate stride times, log-spaced (then refined by a parabola)
     t_max_s: float = 2.4
     n_grid: int = 81
