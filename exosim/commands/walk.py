@@ -104,11 +104,12 @@ def walk_summary(scenario, seed: int, run, arrays: dict, legs) -> dict:
     """The summary.json of a finished walk (see :mod:`exosim.gait.summary`)."""
     from exosim.gait import summary as sm
 
-    per_side = {}
+    per_side, imu = {}, {}
     for s in cv.SIDES:
         t = arrays.get(f"imu/{THIGH_IMU[s]}/t", np.zeros(0))
         ang = arrays.get(f"imu/{THIGH_IMU[s]}/angle_deg", np.zeros(0))
         per_side[s] = (sm.stride_extrema(t, ang, legs[s].mhe), legs[s].labels)
+        imu[s] = (t, ang)
     pel = arrays["truth/pelvis_xyz"]
     slips = np.concatenate([legs[s].slip_m for s in cv.SIDES])
     return sm.summary_dict(
@@ -127,6 +128,7 @@ def walk_summary(scenario, seed: int, run, arrays: dict, legs) -> dict:
         height_m=scenario.subject.height_m,
         penetration_m=arrays["truth/penetration_m"],
         slip_m=slips,
+        mhe_online=sm.online_mhe_score(imu, {s: legs[s].mhe for s in cv.SIDES}),
     )
 
 
@@ -172,6 +174,13 @@ def _print_summary(summary: dict, out: Path) -> None:
         f"penetration max {summary['foot_penetration_m_max'] * 1000:.1f} mm; slip p95 "
         f"{summary['stance_slip_m_p95'] * 1000:.1f} mm; wrote {out}/log.npz, summary.json, gait.png"
     )
+    mh = summary.get("mhe_online")
+    if mh:
+        con.print(
+            f"online MHE (confirmed <= {mh['max_delay_s'] * 1000:.0f} ms after the true one): "
+            f"recall {mh['recall']:.3f}, precision {mh['precision']:.3f}, delay median "
+            f"{mh['delay_median_s'] * 1000:.0f} ms, max {mh['delay_max_s'] * 1000:.0f} ms"
+        )
 
 
 # --- the picture ------------------------------------------------------------

@@ -4,7 +4,8 @@
 flexion (max), peak extension (min) and range of the thigh IMU's on-board angle (deg,
 + = flexion, zeroed at quiet standing), each stride cut at the leg's true MHEs (both legs
 pooled). ``residual_force_bw``: |F| / (m g) per control tick; ``residual_torque_bwh``:
-|T| / (m g h), h the subject's height; mean and 95th percentile.
+|T| / (m g h), h the subject's height; mean and 95th percentile. ``mhe_online``: the
+causal MHE detector on the thigh IMUs against the true MHEs (:func:`online_mhe_score`).
 """
 
 from __future__ import annotations
@@ -61,6 +62,40 @@ def stride_counts(labels: dict[str, tuple[str, ...]]) -> dict[str, int]:
     return {lab: int(sum(ls.count(lab) for ls in labels.values())) for lab in cv.TERRAIN_LABELS}
 
 
+MHE_MAX_DELAY_S = 0.06  # the online MHE detector's bound (stride segmentation issue)
+
+
+def online_mhe_score(
+    imu: dict[str, tuple[np.ndarray, np.ndarray]],
+    truth_mhe: dict[str, np.ndarray],
+    max_delay_s: float = MHE_MAX_DELAY_S,
+) -> dict:
+    """The causal MHE detector (:class:`exosim.strides.mhe.OnlineMheDetector`, defaults) run
+    on each thigh IMU's on-board angle ``imu[side] = (t, angle_deg)`` and scored against
+    the true MHEs (:func:`exosim.strides.mhe.score_confirmations`): a detection counts when
+    confirmed 0 .. ``max_delay_s`` after a true MHE. Both legs pooled, and per side."""
+    from exosim.strides.mhe import detect_online, score_confirmations
+
+    per, n_true, n_det, n_match, delays = {}, 0, 0, 0, []
+    for s in cv.SIDES:
+        t, ang = imu[s]
+        events = detect_online(t, ang) if len(t) else []
+        sc = score_confirmations([e.t_confirmed for e in events], truth_mhe[s], max_delay_s)
+        per[s] = {"recall": sc.recall, "precision": sc.precision, "n_true": sc.n_true,
+                  "n_detected": sc.n_detected}  # fmt: skip
+        n_true, n_det, n_match = n_true + sc.n_true, n_det + sc.n_detected, n_match + sc.n_matched
+        delays.extend(sc.delays_s.tolist())
+    d = np.asarray(delays)
+    return {
+        "max_delay_s": max_delay_s,
+        "recall": n_match / n_true if n_true else 1.0,
+        "precision": n_match / n_det if n_det else 1.0,
+        "delay_median_s": float(np.median(d)) if d.size else math.nan,
+        "delay_max_s": float(d.max()) if d.size else math.nan,
+        "per_side": per,
+    }
+
+
 def norm_stats(x: np.ndarray, scale: float) -> dict[str, float]:
     """Mean and 95th percentile of the row norms of ``x`` (K, 3) divided by ``scale``."""
     v = np.linalg.norm(np.asarray(x, float).reshape(-1, 3), axis=1) / scale
@@ -86,6 +121,7 @@ def summary_dict(
     height_m: float,
     penetration_m: np.ndarray,
     slip_m: np.ndarray,
+    mhe_online: dict | None = None,
 ) -> dict:
     """The ``exosim walk --json`` object, keys in the documented order."""
     w = mass_kg * G
@@ -104,4 +140,5 @@ def summary_dict(
         "residual_torque_bwh": norm_stats(residual_torque, w * height_m),
         "foot_penetration_m_max": float(np.max(penetration_m)) if np.size(penetration_m) else 0.0,
         "stance_slip_m_p95": float(np.percentile(slip_m, 95)) if np.size(slip_m) else 0.0,
+        "mhe_online": mhe_online,
     }

@@ -304,6 +304,30 @@ class EventScore:
         }
 
 
+def score_confirmations(
+    confirmed: np.ndarray | list[float], truth: np.ndarray | list[float], max_delay_s: float
+) -> EventScore:
+    """Online detections (their confirmation times, s) against true event times: a pair
+    only if the detection comes at most ``max_delay_s`` AFTER the event, never before it
+    (a detector that confirms a minimum before it happened has found another one).
+    ``delays_s``: confirmed - true, in [0, max_delay_s].
+
+    >>> s = score_confirmations([1.03, 1.95, 3.2], [1.0, 2.0, 3.0], 0.06)
+    >>> s.n_matched, s.recall, [round(float(x), 2) for x in s.delays_s]
+    (1, 0.3333333333333333, [0.03])
+    """
+    half = 0.5 * max_delay_s
+    s = score_events(np.asarray(confirmed, float) - half, truth, half)
+    return EventScore(
+        n_true=s.n_true,
+        n_detected=s.n_detected,
+        n_matched=s.n_matched,
+        delays_s=s.delays_s + half,
+        missed=s.missed,
+        spurious=s.spurious + half,
+    )
+
+
 def score_events(
     detected: np.ndarray | list[float], truth: np.ndarray | list[float], tol_s: float
 ) -> EventScore:

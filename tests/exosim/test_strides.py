@@ -20,6 +20,7 @@ from exosim.strides import (
     detect_online,
     frame_name,
     key_frame,
+    score_confirmations,
     score_events,
     segment_offline,
     true_mhe_times,
@@ -220,6 +221,30 @@ def test_score_events_by_hand():
     np.testing.assert_allclose(s.spurious, [2.05, 5.0])
     with pytest.raises(ValueError, match="0"):
         score_events([], [], tol_s=0)
+
+
+def test_score_confirmations_counts_only_detections_within_the_delay_after_the_event():
+    # 1.03: 30 ms after 1.0, matched; 1.95: before 2.0 (another minimum), not matched;
+    # 3.07: 70 ms after 3.0, too late; 4.06: exactly at the bound, matched
+    s = score_confirmations([1.03, 1.95, 3.07, 4.06], [1.0, 2.0, 3.0, 4.0], max_delay_s=0.06)
+    assert (s.n_true, s.n_detected, s.n_matched) == (4, 4, 2)
+    np.testing.assert_allclose(s.delays_s, [0.03, 0.06], atol=1e-9)
+    np.testing.assert_allclose(s.missed, [2.0, 3.0])
+    np.testing.assert_allclose(s.spurious, [1.95, 3.07])
+
+
+def test_online_mhe_score_of_a_walk_summary():
+    from exosim.gait.summary import online_mhe_score
+
+    t = np.arange(0, 10, 1 / RATE)
+    ang = 20 * np.cos(2 * np.pi * t / 1.1)  # minima at 0.55 + 1.1 k
+    truth = 0.55 + 1.1 * np.arange(9)
+    good = online_mhe_score({"left": (t, ang), "right": (t, ang)}, {"left": truth, "right": truth})
+    assert good["recall"] == 1.0 and good["precision"] == 1.0
+    assert 0 < good["delay_median_s"] <= good["delay_max_s"] <= 0.06
+    late = online_mhe_score({"left": (t, ang), "right": (t, ang)},
+                            {"left": truth + 0.2, "right": truth})  # fmt: skip
+    assert late["per_side"]["left"]["recall"] == 0.0 and late["recall"] == 0.5
 
 
 # --- the scripted world ----------------------------------------------------------------------

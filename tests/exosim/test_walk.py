@@ -21,7 +21,7 @@ sensors: {noise: default, rgb: false}
 
 KEYS = ["scenario", "subject", "seed", "sim_seconds", "wall_seconds", "realtime_factor", "fell",
         "distance_m", "strides", "thigh_deg", "residual_force_bw", "residual_torque_bwh",
-        "foot_penetration_m_max", "stance_slip_m_p95"]  # fmt: skip
+        "foot_penetration_m_max", "stance_slip_m_p95", "mhe_online"]  # fmt: skip
 
 
 def test_walk_json_is_exactly_the_summary(tmp_path, capsys):
@@ -37,6 +37,9 @@ def test_walk_json_is_exactly_the_summary(tmp_path, capsys):
     assert printed["subject"] == "S02" and printed["seed"] == 9
     assert list(printed["strides"]) == ["LW", "SA", "SD", "RA", "RD"]
     assert set(printed["residual_force_bw"]) == {"mean", "p95"}
+    mh = printed["mhe_online"]
+    assert mh["max_delay_s"] == 0.06 and 0 <= mh["recall"] <= 1 and 0 <= mh["precision"] <= 1
+    assert set(mh["per_side"]) == {"left", "right"}
     assert printed["sim_seconds"] == pytest.approx(2.0, abs=0.011)
     assert (out / "log.npz").is_file() and (out / "gait.png").is_file()
     assert main(["plot-gait", str(out), "--out", str(tmp_path / "g.png")]) == 0
