@@ -588,7 +588,8 @@ class AlignConfig:
     # a deeper trough within 35 % of a stride after the confirmed MHE moves the MHE there
     # once it is 0.25 deg deeper (StrideConfig: 1 deg, 25 %): the MHE is the stance's
     # lowest angle, and on ramp and stair descent the first of two troughs 0.15-0.2 s apart
-    # is confirmed first (route.yaml S08 seed 3, offline: phase RMSE 7.7 -> 6.9 %)
+    # is confirmed first (route.yaml S08 seed 3, closed loop: phase RMSE with the oracle
+    # 7.2 -> 6.4 %, with SFTIK 7.1 -> 7.1 %)
     stride: StrideConfig = field(
         default_factory=lambda: StrideConfig(revise_margin_deg=0.25, revise_frac=0.35)
     )
