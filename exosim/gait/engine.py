@@ -162,7 +162,7 @@ class GaitEngine:
         # what the servos are asked for differs from the reference's thigh by the joint-rate
         # limit and the swing lift; the thigh inclination moves one for one with the hip
         # flexion set point (the pelvis is the same), so keep that difference per leg, deg
-        raw_q = ref.sample_many(self.t_grid).q
+        raw_q = S.q  # the reference sampled on t_grid (reference_states' samples)
         names = cv.human_joint_names()
         self._thigh_delta = {}
         for s in cv.SIDES:

@@ -163,3 +163,13 @@ def test_run_cli_prints_the_scores(tmp_path, capsys):
         assert key in got
     assert got["overall"]["human_hip_torque_rms_change_pct"] is not None  # zero-torque baseline
     assert (out / "scores.json").is_file() and (out / "loop.npz").is_file()
+
+
+def test_the_cli_lists_every_phase_estimator():
+    """exosim run/sweep spell the estimator names out (their parsers stay light)."""
+    from exosim.commands.run import PHASE_ESTIMATORS
+
+    from controllers.phase import DEFAULT_ESTIMATOR, ESTIMATORS
+
+    assert sorted(PHASE_ESTIMATORS) == sorted(ESTIMATORS)
+    assert DEFAULT_ESTIMATOR in PHASE_ESTIMATORS
