@@ -29,6 +29,23 @@ class ExoConfig:
 
 
 @dataclass(frozen=True)
+class PersonConfig:
+    """How the simulated person's muscles (the gait engine's joint servos) give way to a push.
+
+    ``swing_hip_stiffness``: the hip flexion servo's stiffness while the leg swings, as a
+    fraction of its stance value (25 N m/rad/kg). 1 (default): as stiff as in stance; the
+    walk is the most robust, and a 5 N m exo push moves the swinging thigh about 0.4 deg.
+    0.05 (1.25 N m/rad/kg, damping 0.05 N m s/rad/kg): near the swing-phase hip impedance
+    measured in people (van der Kooij et al., 2022, arXiv 2112.05564: 34-66 N m/rad and
+    1.9-4.6 N m s/rad at 0.5 m/s); the same push moves the thigh about 2.5 deg, so the exo's
+    gains show in how the thigh tracks its forecast, at some cost in robustness on stairs
+    (docs/closed_loop.md). The stance hip stays stiff: it holds the trunk.
+    """
+
+    swing_hip_stiffness: float = 1.0
+
+
+@dataclass(frozen=True)
 class ImuNoiseConfig:
     """IMU corruption. White noise is the per-sample standard deviation at the sensor rate."""
 

@@ -12,6 +12,7 @@ A scenario file (see ``scenarios/*.yaml``)::
     route: {width: 2.0}           # optional: width, start_apron_m, end_apron_m
     exo: {peak_torque_nm: 20}     # or: none (no exoskeleton); omitted: the default exo
     sensors: {noise: default, rgb: false}
+    person: {swing_hip_stiffness: 1.0}   # optional: how the person gives way to the exo
 
 ``subject`` and ``terrain`` are required; ``name`` defaults to the file's stem, ``seed`` to 0.
 Every problem in a file is reported at once, one line each, as
@@ -34,7 +35,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Annotated, Any, Literal
 
-from exosim.config import ExoConfig, ImuNoiseConfig, SensorConfig
+from exosim.config import ExoConfig, ImuNoiseConfig, PersonConfig, SensorConfig
 from exosim.errors import ScenarioError, SubjectError, TerrainError
 from exosim.subjects import (
     BUILTIN,
@@ -79,6 +80,7 @@ class Scenario:
     exo: ExoConfig | None = field(default_factory=ExoConfig)
     sensors: SensorConfig = field(default_factory=SensorConfig)
     scenery: bool = False  # walls and handrails the camera sees (they also collide)
+    person: PersonConfig = field(default_factory=PersonConfig)
     source: str = "<python>"
     extras: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
 
@@ -176,6 +178,7 @@ SUBJECT_BOUNDS = {
     "amplitude_scale": _b(0.5, 1.5),
     "variability": _b(0, 0.2),
 }
+PERSON_BOUNDS = {"swing_hip_stiffness": _b(0.02, 1.0)}
 RANDOM_BOUNDS = {"segments": _b(1, 200, integer=True), "width": ROUTE_BOUNDS["width"]}
 
 
@@ -194,6 +197,7 @@ SensorsModel = _model(
     {"noise": (Any, False), **_dataclass_fields(SensorConfig, exclude=("imu_noise",))},
     SENSOR_BOUNDS,
 )
+PersonModel = _model("person", _dataclass_fields(PersonConfig), PERSON_BOUNDS)
 NoiseModel = _model("sensors.noise", _dataclass_fields(ImuNoiseConfig), NOISE_BOUNDS)
 SubjectModel = _model(
     "subject",
@@ -464,6 +468,13 @@ def _parse_sensors(raw, ctx, out):
     return SensorConfig(imu_noise=imu, **got)
 
 
+def _parse_person(raw, ctx, out):
+    if raw is _MISSING or raw is None:
+        return PersonConfig()
+    got = _validate(PersonModel, raw, "person", out)
+    return None if got is None else PersonConfig(**got)
+
+
 def _parse_faults(raw, ctx, out):
     """``faults:`` a list of {kind, start_s, duration_s, sensor?} -> tuple of Fault."""
     from exosim.errors import ConfigError
@@ -510,6 +521,7 @@ SECTIONS: dict[str, Parser] = {
     "exo": _parse_exo,
     "sensors": _parse_sensors,
     "scenery": _scalar("scenery", bool, None, False),
+    "person": _parse_person,
     "faults": _parse_faults,  # -> Scenario.extras["faults"]
 }
 # Sections that fill Scenario's own fields ("route" and "terrain" together make its Route);
@@ -542,7 +554,8 @@ def _parse(data: Any, source: str, stem: str, lines: dict[str, int]) -> Scenario
     if out.items:
         raise ScenarioError(source, [_with_line(p, m, lines) for p, m in out.items])
     core = {
-        k: ctx[k] for k in ("name", "seed", "subject", "duration_s", "exo", "sensors", "scenery")
+        k: ctx[k]
+        for k in ("name", "seed", "subject", "duration_s", "exo", "sensors", "scenery", "person")
     }
     extras = {k: ctx[k] for k in SECTIONS if k not in _BUILT_IN_SECTIONS}
     return Scenario(**core, route=ctx["terrain"], source=source, extras=MappingProxyType(extras))

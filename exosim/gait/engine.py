@@ -11,6 +11,12 @@ distributed over the stance feet (:func:`exosim.gait.dynamics.feedforward`). Dur
   ``tau_ff + kp (q_ref - q) + kd (qd_ref - qd)``. MuJoCo's ``implicitfast`` integrates the
   damping implicitly, so the gains are stable at 2 ms and no Python runs per physics step
   beyond writing the interpolated control vector;
+- the hip flexion servo of a swinging leg may be softer than in stance: the scenario's
+  ``person: {swing_hip_stiffness}`` (:class:`~exosim.config.PersonConfig`, default 1 =
+  stance-stiff) scales it inside each planned swing, ramped over ``swing_hip_ramp_s`` after
+  toe off and before contact (:func:`hip_flex_stiffness`). A soft swing hip moves mostly on
+  its feed-forward, as a human swing leg does, and gives way to the exo: a 5 N m push moves
+  the swinging thigh about 0.4 deg at 1 and 2.5 deg at 0.05;
 - balance: a pelvis pose error (position and orientation against the reference) asks for a
   corrective root wrench; the stance legs supply it through their contacts (the stance
   Jacobian map of :class:`~exosim.gait.dynamics.FeedForward`, ``gain``), and a residual
@@ -78,12 +84,43 @@ class EngineConfig:
     placement_freeze: float = 0.8  # fraction of the swing after which the target is held
     joint_rate_max_rad_s: float = dyn.JOINT_RATE_MAX_RAD_S  # reference rates limited here
     filter_iterations: int = dyn.FILTER_ITERATIONS  # dynamic filter passes (0: off)
+    # the swing hip's flexion stiffness, fraction of the stance one (KP_PER_KG x kp_scale);
+    # None: the scenario's person.swing_hip_stiffness. (A hip soft in stance too, 0.1-0.2 of
+    # this everywhere, fell within 6 m of level ground: the stance hip holds the trunk.)
+    swing_hip_kp_scale: float | None = None
+    swing_hip_ramp_s: float = 0.05  # the stiffness ramps (smoothstep) over this, s
     swing_lift_deg: float = 4.0  # extra hip/knee/ankle flexion (1:2:1) at mid-swing: clearance
     warp_time_s: float = 1.0  # the reference clock catches up a pelvis lag over about this
     warp_limit: float = 0.25  # the reference clock runs at 1 +- this
     reference_method: str = "geometric"  # reference_for_route's method: "geometric" | "nlp"
     fall_height_fraction: float = 0.6
     fall_tilt_deg: float = 60.0
+
+
+def hip_flex_stiffness(t, swings, kp_stance, scale: float, ramp_s: float) -> np.ndarray:
+    """(N, 2) hip flexion servo stiffness (N m/rad) per side at times ``t`` (s): ``kp_stance``
+    (per side) in stance, ``scale`` x that inside each swing ``(toe_off, contact)`` of
+    ``swings[side]``, with smoothstep ramps of ``ramp_s`` after toe off and before contact
+    (a swing shorter than two ramps dips only partly).
+
+    >>> k = hip_flex_stiffness(np.array([0.0, 0.5, 1.0]), [[(0.2, 0.8)], []], (100.0, 100.0),
+    ...                        0.1, 0.05)
+    >>> k.round(9)[:, 0].tolist(), k[:, 1].tolist()
+    ([100.0, 10.0, 100.0], [100.0, 100.0, 100.0])
+    """
+    if not (scale > 0 and math.isfinite(scale)) or not (ramp_s >= 0 and math.isfinite(ramp_s)):
+        raise ConfigError(
+            f"swing hip stiffness: scale must be > 0 and ramp_s >= 0, got {scale!r}, {ramp_s!r}"
+        )
+    t = np.asarray(t, float)
+    out = np.empty((len(t), len(swings)))
+    for k, spans in enumerate(swings):
+        w = np.zeros(len(t))
+        for a, b in spans:
+            u = np.clip(np.minimum(t - a, b - t) / max(ramp_s, 1e-9), 0.0, 1.0)
+            w = np.maximum(w, u * u * (3.0 - 2.0 * u))
+        out[:, k] = kp_stance[k] * (1.0 - (1.0 - scale) * w)
+    return out
 
 
 def _family(joint: str) -> str:
@@ -186,6 +223,14 @@ class GaitEngine:
         ]
         self._leg_dof = [self.adr.joint_dof[jj] for jj in self._leg_j]
         self._swings = [_swing_table(ref.plan, s) for s in cv.SIDES]
+        self._hf = np.array([names.index(cv.sided("hip_flex", s)) for s in cv.SIDES])
+        self._hf_act = np.asarray(self._acts)[self._hf]
+        spans = [list(zip(st, en, strict=True)) for st, en, _ in self._swings]
+        self.swing_hip_scale = self._swing_scale(sc)
+        self._kp_hf = hip_flex_stiffness(self.t_grid, spans, self.kp[self._hf],
+                                         self.swing_hip_scale, cfg.swing_hip_ramp_s)  # fmt: skip
+        self._kp_now = self.kp.copy()
+        self._set_hip_gains(m, self._kp_hf[0])
         self._omega0 = bal.lipm_omega(self._stand_h)
         # balance gains (per unit mass / inertia)
         w, z = cfg.balance_omega, cfg.balance_zeta
@@ -210,7 +255,7 @@ class GaitEngine:
         self._k = -1
         self.tau = 0.0  # reference time, s (warped: follows the person's progress)
         self._sub = 0
-        c0 = self._ctrl_pos[0] + ff.tau[0] / self.kp
+        c0 = self._ctrl_pos[0] + ff.tau[0] / self._kp_now
         self._ctrl_steps = np.tile(c0, (self.substeps, 1))
         d.ctrl[self._acts] = c0
         d.xfrc_applied[h.pelvis] = 0.0
@@ -227,10 +272,27 @@ class GaitEngine:
         ref = self.reference.thigh_deg(side, ts)
         return ref + np.interp(ts, self.t_grid, self._thigh_delta[side])
 
+    def _set_hip_gains(self, model, kp_hip: np.ndarray) -> None:
+        """Write the hip flexion servos' stiffness (and damping, kd = kp x kd_ratio_s, so the
+        set points' kd/kp terms stay valid) into the model, and into :attr:`_kp_now`."""
+        self._kp_now[self._hf] = kp_hip
+        model.actuator_gainprm[self._hf_act, 0] = kp_hip
+        model.actuator_biasprm[self._hf_act, 1] = -kp_hip
+        model.actuator_biasprm[self._hf_act, 2] = -kp_hip * self.config.kd_ratio_s
+
+    def _swing_scale(self, scenario) -> float:
+        s = self.config.swing_hip_kp_scale
+        return float(scenario.person.swing_hip_stiffness if s is None else s)
+
     def _check_servos(self, model, acts, subject) -> None:
         kp, kd = servo_gains(subject.mass_kg, self.config)
         ok = np.all(model.actuator_biastype[acts] == int(mujoco.mjtBias.mjBIAS_AFFINE))
-        if not ok or not np.allclose(model.actuator_gainprm[acts, 0], kp):
+        gain = model.actuator_gainprm[acts, 0]
+        # the hip flexion servos may hold a swing value from an earlier run of this model
+        hf = [cv.human_joint_names().index(cv.sided("hip_flex", s)) for s in cv.SIDES]
+        lo = kp.copy()
+        lo[hf] *= 0.0  # the swing hip's stiffness is rewritten every tick (reset: stance)
+        if not ok or not np.all((gain >= lo * (1 - 1e-9)) & (gain <= kp * (1 + 1e-9))):
             raise ConfigError(
                 "GaitEngine drives joint servos: build the World with driver=GaitEngine(...) "
                 "(it declares them through actuation()), not with torque motors"
@@ -309,7 +371,8 @@ class GaitEngine:
         rate = 1.0 - float(e_p[0]) / speed / cfg.warp_time_s if abs(v_ref[0]) > 0.2 else 1.0
         rate = min(max(rate, 1.0 - cfg.warp_limit), 1.0 + cfg.warp_limit)
         self.tau = tau + rate * self.dt_c
-        extra = tau_ff / self.kp + dq
+        self._set_hip_gains(m, self._kp_hf[i])
+        extra = tau_ff / self._kp_now + dq
         c0 = self._at(self._ctrl_pos, tau) + extra
         c1 = self._at(self._ctrl_pos, self.tau) + extra
         self._ctrl_steps = c0 + self._frac[:, None] * (c1 - c0)

@@ -10,6 +10,9 @@ terrain:
   - level: {length: 2.0}
 exo: {peak_torque_nm: 20}
 sensors: {noise: default, rgb: false}
+# a person whose swing hip gives way to the exo (exosim.config.PersonConfig), so the
+# controller's gains show in how the thigh tracks: the gate sees a gain change
+person: {swing_hip_stiffness: 0.05}
 faults:
   - {kind: camera_blackout, start_s: 4.0, duration_s: 0.5}
   - {kind: imu_dropout, sensor: left_thigh, start_s: 6.0, duration_s: 0.2}

@@ -9,3 +9,6 @@ terrain:
   - level: {length: 2.0}
 exo: {peak_torque_nm: 20}
 sensors: {noise: default, rgb: false}
+# a person whose swing hip gives way to the exo (exosim.config.PersonConfig), so the
+# controller's gains show in how the thigh tracks: the gate sees a gain change
+person: {swing_hip_stiffness: 0.05}

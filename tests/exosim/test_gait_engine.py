@@ -3,16 +3,18 @@ a short physical walk (no fall, residual), the person's response to the exo, det
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import exosim  # noqa: F401
 from exosim import conventions as cv
+from exosim.config import PersonConfig
 from exosim.errors import ConfigError
 from exosim.gait import balance as bal
 from exosim.gait import dynamics as dyn
 from exosim.gait import summary as sm
 from exosim.gait import truth as tr
-from exosim.gait.engine import GaitEngine, run_walk
+from exosim.gait.engine import KP_PER_KG, GaitEngine, run_walk
 from exosim.humanoid import ServoActuation
 from exosim.scenario import level_walk
 from exosim.world import World
@@ -301,28 +303,68 @@ def test_short_level_walk_residual_within_targets(short_walk):
     assert F["mean"] <= 0.10 and F["p95"] <= 0.25 and T["p95"] <= 0.05
 
 
-def _swing_hip_torque(run, side="left"):
+ASSIST_NM = 5.0
+
+
+def _assist(engine, t):  # +5 N m flexion on each leg while it swings (planned)
+    c = engine.reference.sample(engine.tau).contact
+    return np.where(c, 0.0, ASSIST_NM)
+
+
+@pytest.fixture(scope="module")
+def assisted_walk(short_walk):
+    sc, _ = short_walk
+    return run_walk(sc, seed=3, exo_command=_assist)
+
+
+def _swing_means(run, side="left"):
+    """Mean human hip-flexion torque, exo torque and thigh angle (deg) over the leg's planned
+    swings of the steady walk, and the mean thigh angle over its stances."""
     a = run.truth.arrays()
     j = cv.human_joint_names().index(cv.sided("hip_flex", side))
+    k = cv.SIDES.index(side)
     ref = run.engine.reference
-    contact = ref.sample_many(a["truth/ref_t"]).contact[:, cv.SIDES.index(side)]
+    contact = ref.sample_many(a["truth/ref_t"]).contact[:, k]
     walking = (a["truth/t"] > 1.5) & (a["truth/t"] < 4.0)
     m = walking & ~contact
-    return a["truth/human_torque_nm"][m, j].mean(), a["truth/exo_torque_nm"][m, 0].mean()
+    thigh = a["truth/thigh_deg"][:, k]
+    return (a["truth/human_torque_nm"][m, j].mean(), a["truth/exo_torque_nm"][m, k].mean(),
+            thigh[m].mean(), thigh[walking & contact].mean())  # fmt: skip
 
 
-def test_helpful_exo_lowers_the_persons_swing_hip_flexion_torque(short_walk):
-    sc, run0 = short_walk
-
-    def assist(engine, t):  # +5 N m flexion on each leg while it swings (planned)
-        c = engine.reference.sample(engine.tau).contact
-        return np.where(c, 0.0, 5.0)
-
-    run1 = run_walk(sc, seed=3, exo_command=assist)
-    h0, e0 = _swing_hip_torque(run0)
-    h1, e1 = _swing_hip_torque(run1)
+def test_helpful_exo_lowers_the_persons_swing_hip_flexion_torque(short_walk, assisted_walk):
+    h0, e0, *_ = _swing_means(short_walk[1])
+    h1, e1, *_ = _swing_means(assisted_walk)
     assert e0 == pytest.approx(0.0, abs=0.5) and e1 > 3.5  # the exo really pushed
     assert h1 < h0 - 2.0  # the person's own flexion torque dropped by a good part of it
+
+
+@pytest.fixture(scope="module")
+def compliant_walks(short_walk):
+    """The same walk by a person whose swing hip gives way (PersonConfig 0.05), without and
+    with the swing assist."""
+    sc = dataclasses.replace(short_walk[0], person=PersonConfig(swing_hip_stiffness=0.05))
+    return sc, run_walk(sc, seed=3), run_walk(sc, seed=3, exo_command=_assist)
+
+
+def test_the_exo_moves_the_swinging_thigh_by_about_torque_over_swing_stiffness(
+    short_walk, assisted_walk, compliant_walks
+):
+    sc, soft0, soft1 = compliant_walks
+    *_, sw0, st0 = _swing_means(soft0)
+    *_, sw1, st1 = _swing_means(soft1)
+    cfg = soft0.engine.config
+    assert soft0.engine.swing_hip_scale == 0.05
+    kp_swing = KP_PER_KG["hip"] * cfg.kp_scale * sc.subject.mass_kg * 0.05
+    static = np.degrees(ASSIST_NM / kp_swing)  # the quasi-static deflection, ~3.3 deg
+    assert 0.4 * static < sw1 - sw0 < 1.6 * static  # the person gives way to the exo
+    assert abs(st1 - st0) < 0.5 * static  # no push in stance, and the stance hip stays stiff
+    assert not soft0.engine.fell and not soft1.engine.fell
+    # the default person's swing hip is as stiff as in stance: it barely gives way
+    *_, d0, _ = _swing_means(short_walk[1])
+    *_, d1, _ = _swing_means(assisted_walk)
+    assert short_walk[1].engine.swing_hip_scale == 1.0
+    assert abs(d1 - d0) < 0.3 * (sw1 - sw0)
 
 
 def test_same_seed_same_walk():

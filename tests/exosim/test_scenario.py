@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from exosim import cli
-from exosim.config import ExoConfig, ImuNoiseConfig, SensorConfig
+from exosim.config import ExoConfig, ImuNoiseConfig, PersonConfig, SensorConfig
 from exosim.errors import ScenarioError
 from exosim.scenario import (
     SCENARIOS_DIR,
@@ -255,3 +255,14 @@ def test_a_seed_given_at_load_redraws_a_random_terrain():
     level = SCENARIOS_DIR / "level.yaml"
     assert load_scenario(level, seed=9).route == load_scenario(level).route
     assert load_scenario(level, seed=9).seed == 9
+
+
+def test_person_section_sets_the_swing_hip_and_refuses_out_of_range():
+    text = "subject: S01\nterrain: [{level: {length: 3}}]\nperson: {swing_hip_stiffness: 0.1}\n"
+    assert scenario_from_yaml(text).person == PersonConfig(swing_hip_stiffness=0.1)
+    plain = "subject: S01\nterrain: [{level: {length: 3}}]\n"
+    assert scenario_from_yaml(plain).person == PersonConfig()  # default: stance-stiff swing
+    with pytest.raises(ScenarioError, match=r"person.swing_hip_stiffness: .*out of range"):
+        scenario_from_yaml(text.replace("0.1}", "0.0}"))
+    with pytest.raises(ScenarioError, match=r"person.swing_hip: unknown key"):
+        scenario_from_yaml(text.replace("swing_hip_stiffness", "swing_hip"))
