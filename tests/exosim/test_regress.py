@@ -225,3 +225,14 @@ def test_ci_set_matches_the_committed_baseline(capsys):
     rc = main(["regress"])
     out = capsys.readouterr().out
     assert rc == 0, out
+
+
+@pytest.mark.slow
+def test_ci_set_catches_a_weakened_impedance_gain_in_tracking(capsys):
+    """K 30 -> 3 N m/rad: the CI set's person gives way to the exo (person:
+    swing_hip_stiffness 0.05), so the thigh tracks its desired angle worse and the gate
+    fails naming the tracking metric (about 20 s on 2 cores)."""
+    rc = main(["regress", "--impedance-k", "3"])
+    out = capsys.readouterr().out
+    assert rc == 1, out
+    assert any("tracking_rmse_deg" in line and "REGRESSED" in line for line in out.splitlines())
