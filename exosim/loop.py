@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from exosim import conventions as cv
 from exosim.errors import ConfigError
 from exosim.faults import IMU_KEYS, Fault
+from exosim.recordings import NullRecorder
 from exosim.sensors.imu import ImuSample
 from exosim.strides.mhe import OnlineMheDetector
 
@@ -471,21 +472,26 @@ def run_closed_loop(
                 progress(obs.t, t_end)
         wall = time.perf_counter() - wall0
         tr = truth.arrays()
+        ticks = {k: np.asarray(v) for k, v in rows.items()}
+        legs = derive(tr, engine.reference)
+        # truth is recorded at the same ticks, right after each step
+        ticks["phase_true"] = np.stack([legs[s].phase for s in cv.SIDES], axis=1)
+        run = LoopRun(
+            ticks=ticks,
+            truth=legs,
+            forecasts={s: assist.legs[s].forecasts for s in cv.SIDES},
+            faults_handled=assist.faults_handled(),
+            fell=bool(engine.fell),
+            sim_s=float(ticks["t"][-1]) if len(ticks["t"]) else 0.0,
+            wall_s=wall,
+            peak_torque_limit_nm=float(scenario.exo.peak_torque_nm),
+        )
+        if rec is not None and not isinstance(rec, NullRecorder):
+            from exosim.recordings.timeline import log_closed_loop
+
+            log_closed_loop(rec, run, faults)
     finally:
         if rec is not None:
             rec.close()
         world.close()
-    ticks = {k: np.asarray(v) for k, v in rows.items()}
-    legs = derive(tr, engine.reference)
-    # truth is recorded at the same ticks, right after each step
-    ticks["phase_true"] = np.stack([legs[s].phase for s in cv.SIDES], axis=1)
-    return LoopRun(
-        ticks=ticks,
-        truth=legs,
-        forecasts={s: assist.legs[s].forecasts for s in cv.SIDES},
-        faults_handled=assist.faults_handled(),
-        fell=bool(engine.fell),
-        sim_s=float(ticks["t"][-1]) if len(ticks["t"]) else 0.0,
-        wall_s=wall,
-        peak_torque_limit_nm=float(scenario.exo.peak_torque_nm),
-    )
+    return run

@@ -44,6 +44,7 @@ from exosim.gait import dynamics as dyn
 from exosim.gait.footsteps import STAIRS
 from exosim.gait.reference import reference_for_route
 from exosim.humanoid import ServoActuation, qualified, standing_pelvis_height
+from exosim.recordings import NullRecorder
 
 import mujoco
 import numpy as np
@@ -551,6 +552,12 @@ def run_walk(scenario, seed: int | None = None, config: EngineConfig | None = No
             if progress is not None:
                 progress(obs.t, t_end)
         wall = time.perf_counter() - wall0
+        if rec is not None and not isinstance(rec, NullRecorder):
+            from exosim.gait.truth import derive
+            from exosim.recordings.timeline import log_walk
+
+            arrays = truth.arrays()
+            log_walk(rec, arrays, derive(arrays, engine.reference))
     finally:
         if rec is not None:
             rec.close()

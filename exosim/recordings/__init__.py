@@ -9,6 +9,7 @@ A world command adds recording in three lines::
     recorder.log_tick(obs, extras={"thigh/left/actual_deg": a, "gait/left/phase": p})
     recorder.log_stride(t, {"rmse_deg": 3.1}, side="left")
     recorder.log_event(t, "transition", "LW -> SA")
+    recorder.log_series("torque/left/exo_nm", ts, values)   # a whole series at once
     recorder.close()                             # flush, write, rename into place
 
 Everything is stamped on the ``sim_time`` timeline (simulation seconds; never the wall
@@ -85,6 +86,9 @@ class NullRecorder:
         pass
 
     def log_scalars(self, t: float, values: dict[str, Any]) -> None:
+        pass
+
+    def log_series(self, path: str, t, values) -> None:
         pass
 
     def log_event(self, t: float, name: str, text: str, level: str = "INFO") -> None:

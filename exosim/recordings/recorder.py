@@ -263,6 +263,14 @@ class RerunRecorder:
         for path, v in values.items():
             self._add(_check_path(path), t, v)
 
+    def log_series(self, path: str, t, values) -> None:
+        """Buffer a whole series at once: times ``t`` (N,) s and ``values`` (N,) or (N, W)."""
+        t = np.asarray(t, float).reshape(-1)
+        v = np.asarray(values, float).reshape(len(t), -1)
+        p = _check_path(path)
+        for ti, vi in zip(t, v, strict=True):
+            self._add(p, float(ti), vi)
+
     def series_names(self, path: str, names) -> None:
         """Name the series of a multi-value scalar entity (legend), once, before or after."""
         self._style(_check_path(path), names)

@@ -341,3 +341,76 @@ def test_quaternions_match_mujocos_own_conversion():
     sign = np.sign(np.sum(got * expected, axis=1, keepdims=True))  # q and -q: one rotation
     np.testing.assert_allclose(got, sign * expected, atol=1e-9)
     assert np.all(got[:, 3] >= 0)
+
+
+# --- what a real walk and closed-loop run put in their recordings ---------------------------
+@pytest.fixture(scope="module")
+def loop_recording(tmp_path_factory):
+    from exosim.faults import Fault
+    from exosim.loop import LoopConfig, run_closed_loop
+    from exosim.recordings.recorder import RerunRecorder
+    from exosim.scenario import level_walk
+
+    path = tmp_path_factory.mktemp("rrd") / "loop.rrd"
+    sc = level_walk("S01", seed=2, length=5.0, duration_s=6.0)
+    faults = (Fault("imu_dropout", 3.0, 0.2, "left_thigh"),)
+    record = lambda w: RerunRecorder(w, path, body_hz=30.0)  # noqa: E731
+    run = run_closed_loop(
+        sc, LoopConfig(forecaster="oracle"), seed=2, faults=faults, recorder_factory=record
+    )
+    return path, run
+
+
+def test_closed_loop_recording_holds_truth_events_forecasts_torques_and_stride_scores(
+    loop_recording,
+):
+    from exosim.recordings.readback import read_recording
+
+    path, run = loop_recording
+    e = read_recording(path)
+    n_ticks = len(run.ticks["t"])
+    for side in cv.SIDES:
+        g = run.truth[side]
+        for sig in ("actual_deg", "desired_deg", "forecast_deg"):
+            assert f"thigh/{side}/{sig}" in e, sig
+        for sig in ("gait/{}/phase", "gait/{}/phase_true", "torque/{}/human_hip_nm",
+                    "torque/{}/exo_nm"):  # fmt: skip
+            assert e[sig.format(side)].rows == n_ticks, sig
+        # one point per true stride, at the stride's end MHE
+        strides = e[f"stride/{side}/tracking_rmse_deg"].times_s
+        assert len(strides) == len(g.mhe) - 1 >= 2
+        np.testing.assert_allclose(strides, g.mhe[1:], atol=1e-9)
+        assert e[f"stride/{side}/forecast_rmse_deg"].rows >= 1  # oracle forecasts arrived
+    n_mhe = sum(len(run.truth[s].mhe) for s in cv.SIDES)
+    n_hs = sum(len(run.truth[s].heel_strike) for s in cv.SIDES)
+    assert e["events/mhe"].rows == n_mhe and e["events/heel_strike"].rows == n_hs
+    assert e["events/fault"].times_s.tolist() == [3.0]
+    # the forecast is on every tick of every stride that had one (where the true phase is)
+    from exosim.scoring import stride_table
+
+    covered = {s: set() for s in cv.SIDES}
+    known = np.isfinite(run.ticks["phase_true"])
+    for row in stride_table(run):
+        if row["forecast"] is not None:
+            ticks = range(n_ticks)[row["ticks"]]
+            covered[row["side"]] |= {i for i in ticks if known[i, row["k"]]}
+    for side in cv.SIDES:
+        assert e[f"thigh/{side}/forecast_deg"].rows == len(covered[side]) > 0.3 * n_ticks
+
+
+def test_walk_recording_holds_truth_events_and_stride_scores(tmp_path):
+    from exosim.gait.engine import run_walk
+    from exosim.gait.truth import derive
+    from exosim.recordings.readback import read_recording
+    from exosim.recordings.recorder import RerunRecorder
+    from exosim.scenario import level_walk
+
+    path = tmp_path / "walk.rrd"
+    sc = level_walk("S02", seed=1, length=4.0, duration_s=5.0)
+    run = run_walk(sc, seed=1, recorder_factory=lambda w: RerunRecorder(w, path, body_hz=30.0))
+    e = read_recording(path)
+    legs = derive(run.truth.arrays(), run.engine.reference)
+    for side in cv.SIDES:
+        assert e[f"stride/{side}/peak_flexion_deg"].rows == len(legs[side].mhe) - 1 >= 2
+        assert e[f"torque/{side}/human_hip_nm"].rows == len(run.truth.arrays()["truth/t"])
+    assert e["events/toe_off"].rows == sum(len(legs[s].toe_off) for s in cv.SIDES)
