@@ -293,10 +293,14 @@ def _contact_jacobians(model, data, adr: Addresses, points, bodies):
 
 def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarray,
                 mu: float = MU, body_height_m: float = 1.75,
-                rate_max: float = JOINT_RATE_MAX_RAD_S, states=None) -> FeedForward:  # fmt: skip
+                rate_max: float = JOINT_RATE_MAX_RAD_S, states=None,
+                residual_only: bool = False) -> FeedForward:  # fmt: skip
     """:class:`FeedForward` of reference ``ref`` over ``route`` at times ``ts`` (s); joint
     rates limited at ``rate_max`` rad/s (:func:`reference_states`), or of ``states``
-    (qpos, qvel, qacc, samples) if given (e.g. from :func:`dynamic_filter`)."""
+    (qpos, qvel, qacc, samples) if given (e.g. from :func:`dynamic_filter`).
+
+    ``residual_only``: fill only ``residual`` and ``q_root`` (the rest stays zero) - all that
+    :func:`dynamic_filter` reads, for its intermediate passes."""
     m = _scratch_model(model)
     d = mujoco.MjData(m)
     if states is None:
@@ -385,6 +389,9 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
             cols = np.concatenate([J[p].T @ E[p].T for p in range(len(pts))], axis=1)  # (nv, PE)
             cw = np.repeat(1.0 / np.array(share), N_EDGES) / (9.81 * 70.0 / 8)
             beta, res = distribute(cols[root], b, cw, row_w)
+            if residual_only:  # the dynamic filter's passes need only the residual
+                resid[i] = res
+                continue
             fk = beta.reshape(len(pts), N_EDGES)
             forces = np.einsum("pe,pej->pj", fk, np.array(E))
             for p, k in enumerate(side_of):

@@ -178,15 +178,17 @@ class GaitEngine:
         cfg = self.config
         rmax = cfg.joint_rate_max_rad_s
         states = dyn.reference_states(self.adr, m, ref, self.t_grid, rate_max=rmax)
+        n_pass = cfg.filter_iterations
         ff = dyn.feedforward(m, self.adr, ref, sc.route, self.t_grid, body_height_m=self.height,
-                             states=states)  # fmt: skip
+                             states=states, residual_only=n_pass > 0)  # fmt: skip
         self.pelvis_shift = np.zeros((len(self.t_grid), 3))
-        for _ in range(cfg.filter_iterations):  # the dynamic filter (see module doc)
+        for it in range(n_pass):  # the dynamic filter (see module doc)
             *states, shift = dyn.dynamic_filter(m, self.adr, states, ff, self.dt_c,
                                                 self.pelvis_shift)  # fmt: skip
             self.pelvis_shift += shift
             ff = dyn.feedforward(m, self.adr, ref, sc.route, self.t_grid,
-                                 body_height_m=self.height, states=states)  # fmt: skip
+                                 body_height_m=self.height, states=states,
+                                 residual_only=it < n_pass - 1)  # fmt: skip
         self.ff = ff
         qpos, qvel, _, S = states
         self.kp, self.kd = servo_gains(sc.subject.mass_kg, cfg)
