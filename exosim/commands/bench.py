@@ -8,7 +8,9 @@ Measures (about a minute by default):
 - forecaster latency at batch 1 on one CPU thread: torch eager forward, ``predict()`` with
   the interface's preprocessing, and onnxruntime (``bench/bench_forecaster.py``'s timing;
   ``--configs small paper`` adds the paper config, ``--compile`` torch.compile as well);
-- dataset export throughput (``exosim.dataset.export``, scripted driver, one subject).
+- dataset export throughput (``exosim.dataset.export``: two subjects, two runs each, two
+  workers; ``--dataset-driver gait`` (default, the walking the bundled checkpoint learned
+  from) or ``scripted``).
 
 Prints markdown rows; ``--json FILE`` saves them; ``--write`` replaces the block between
 ``<!-- exosim bench: begin -->`` and ``<!-- exosim bench: end -->`` in BENCHMARKS.md
@@ -89,6 +91,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default=str(SCENARIO), help="scenario of walk / run")
     p.add_argument("--configs", nargs="+", default=["small"], help="forecaster configs")
     p.add_argument("--repeats", type=int, default=20, help="forward passes per latency")
+    p.add_argument(
+        "--dataset-driver",
+        choices=("gait", "scripted"),
+        default="gait",
+        help="who moves the person in the dataset part (default gait)",
+    )
     p.add_argument("--compile", action="store_true", help="also time torch.compile (slow)")
     p.add_argument("--json", default=None, help="also save the rows as JSON here")
     p.add_argument("--write", action="store_true", help="update the block in BENCHMARKS.md")
@@ -159,13 +167,13 @@ def forecaster_latency(config: str, repeats: int, compile: bool = False) -> dict
             "onnxruntime_ms": t_ort}  # fmt: skip
 
 
-def dataset_throughput() -> dict:
-    """One subject, one run of a 3-segment route, scripted driver, one worker: strides/s."""
+def dataset_throughput(driver: str = "gait", workers: int = 2) -> dict:
+    """S01 and S02, two runs of a 12-segment route each, ``workers`` processes: strides/s."""
     from exosim.dataset import DatasetConfig, export
 
-    cfg = DatasetConfig(subjects=("S01",), runs=1, driver="scripted", segments=3, seed=0)
+    cfg = DatasetConfig(subjects=("S01", "S02"), runs=2, driver=driver, segments=12, seed=0)
     with tempfile.TemporaryDirectory() as tmp:
-        rep = export(cfg, tmp, workers=1, progress=False)
+        rep = export(cfg, tmp, workers=workers, progress=False)
     return {"strides": rep.new_strides, "wall_s": rep.wall_s, "strides_per_s": rep.strides_per_s}
 
 
@@ -197,10 +205,10 @@ def measure(args) -> list[tuple[str, str, str]]:
                 q = f"{what}: torch.compile (compile {r['compile_s']:.0f} s)"
                 rows.append(("forecaster", q, f"{r['torch_compiled_ms']:.1f} ms"))
     if "dataset" not in args.skip:
-        r = dataset_throughput()
-        rows.append(("dataset", f"dataset export, scripted driver, 1 run, 1 worker "
-                     f"({r['strides']} strides, {r['wall_s']:.0f} s incl. start-up)",
-                     f"{r['strides_per_s']:.1f} strides/s"))  # fmt: skip
+        r = dataset_throughput(args.dataset_driver)
+        rows.append(("dataset", f"dataset export, {args.dataset_driver} driver, 2 subjects x "
+                     f"2 runs, 2 workers ({r['strides']} strides, {r['wall_s']:.0f} s incl. "
+                     "start-up)", f"{r['strides_per_s']:.1f} strides/s"))  # fmt: skip
     return rows
 
 
