@@ -374,7 +374,8 @@ class GaitEngine:
         rate = 1.0 - float(e_p[0]) / speed / cfg.warp_time_s if abs(v_ref[0]) > 0.2 else 1.0
         rate = min(max(rate, 1.0 - cfg.warp_limit), 1.0 + cfg.warp_limit)
         self.tau = tau + rate * self.dt_c
-        self._set_hip_gains(m, self._kp_hf[i])
+        if self.swing_hip_scale != 1.0:  # the default person's gains never change
+            self._set_hip_gains(m, self._kp_hf[i])
         extra = tau_ff / self._kp_now + dq
         c0 = self._at(self._ctrl_pos, tau) + extra
         c1 = self._at(self._ctrl_pos, self.tau) + extra
