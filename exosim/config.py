@@ -34,10 +34,10 @@ class PersonConfig:
 
     ``swing_hip_stiffness``: the hip flexion servo's stiffness while the leg swings, as a
     fraction of its stance value (25 N m/rad/kg). 1 (default): as stiff as in stance; the
-    walk is the most robust, and a 5 N m exo push moves the swinging thigh about 0.4 deg.
+    walk is the most robust, and a 5 N m exo push moves the swinging thigh less than 0.5 deg.
     0.05 (1.25 N m/rad/kg, damping 0.05 N m s/rad/kg): near the swing-phase hip impedance
     measured in people (van der Kooij et al., 2022, arXiv 2112.05564: 34-66 N m/rad and
-    1.9-4.6 N m s/rad at 0.5 m/s); the same push moves the thigh about 2.5 deg, so the exo's
+    1.9-4.6 N m s/rad at 0.5 m/s); the same push moves the thigh about 1.8 deg, so the exo's
     gains show in how the thigh tracks its forecast, at some cost in robustness on stairs
     (docs/closed_loop.md). The stance hip stays stiff: it holds the trunk.
     """

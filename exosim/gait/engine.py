@@ -16,7 +16,7 @@ distributed over the stance feet (:func:`exosim.gait.dynamics.feedforward`). Dur
   stance-stiff) scales it inside each planned swing, ramped over ``swing_hip_ramp_s`` after
   toe off and before contact (:func:`hip_flex_stiffness`). A soft swing hip moves mostly on
   its feed-forward, as a human swing leg does, and gives way to the exo: a 5 N m push moves
-  the swinging thigh about 0.4 deg at 1 and 2.5 deg at 0.05;
+  the swinging thigh less than 0.5 deg at 1 and about 1.8 deg at 0.05 (docs/closed_loop.md);
 - balance: a pelvis pose error (position and orientation against the reference) asks for a
   corrective root wrench; the stance legs supply it through their contacts (the stance
   Jacobian map of :class:`~exosim.gait.dynamics.FeedForward`, ``gain``), and a residual
@@ -294,7 +294,7 @@ class GaitEngine:
         # the hip flexion servos may hold a swing value from an earlier run of this model
         hf = [cv.human_joint_names().index(cv.sided("hip_flex", s)) for s in cv.SIDES]
         lo = kp.copy()
-        lo[hf] *= 0.0  # the swing hip's stiffness is rewritten every tick (reset: stance)
+        lo[hf] = 0.0  # the swing hip's stiffness is rewritten every tick (reset: stance)
         if not ok or not np.all((gain >= lo * (1 - 1e-9)) & (gain <= kp * (1 + 1e-9))):
             raise ConfigError(
                 "GaitEngine drives joint servos: build the World with driver=GaitEngine(...) "
