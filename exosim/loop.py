@@ -408,7 +408,9 @@ def run_closed_loop(
     """Walk ``scenario`` with the gait engine while ``config`` drives the exo; log everything.
 
     ``recorder_factory(world)`` -> a rerun recorder (``exosim.recordings``) fed every tick
-    with the thigh angle (actual, desired), the phase estimate and the exo command.
+    with the thigh angle (actual, desired), the phase estimate and the exo command, and at
+    the end with the truth events, forecasts and per-stride scores
+    (:func:`exosim.recordings.timeline.log_closed_loop`).
     """
     from exosim.gait.engine import GaitEngine
     from exosim.gait.truth import TruthRecorder, derive

@@ -523,7 +523,9 @@ def run_walk(scenario, seed: int | None = None, config: EngineConfig | None = No
     N m, + = flexion, gives the exo's command each control tick (default: zero, transparent;
     None is sent without exo). ``progress(sim_t, t_end)`` is called each tick (e.g. a bar).
     ``wall_s`` covers the stepping loop (not the reference and inverse-dynamics setup).
-    ``recorder_factory(world)`` -> a rerun recorder (``exosim.recordings``) fed each tick.
+    ``recorder_factory(world)`` -> a rerun recorder (``exosim.recordings``) fed each tick,
+    and at the end with the truth events and per-stride values
+    (:func:`exosim.recordings.timeline.log_walk`).
     """
     import time
 
