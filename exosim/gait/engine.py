@@ -73,7 +73,10 @@ class EngineConfig:
     leg_share: float = 0.5  # "plan": fraction of the balance wrench the stance legs supply
     residual_pd_share: float = 1.0  # "plan": fraction of the balance wrench on the residual
     residual_max_bw: float = 0.30  # clip |F| of the residual, fraction of body weight
-    residual_torque_max_bwh: float = 0.08  # clip |T|, fraction of body weight x height
+    # clip |T|, fraction of body weight x height. At 0.05 (issue 3's p95 target) route.yaml
+    # S01..S10 walked 7/10 and random.yaml (seeds 1-20 x S01, S05, S07) 38/60, against 9/10
+    # and 52/60 at 0.08 (2026-12-14): the torque residual is still needed, not just clipped
+    residual_torque_max_bwh: float = 0.08
     contact_gap_m: float = 0.004  # a planned-stance sphere this close to the surface may push
     force_reg: float = 1e-3  # weight of the contact-force norm against the residual
     placement_gain: float = 1.0  # landing shift per m of capture-point error
