@@ -90,7 +90,10 @@ class Scenario:
 
     def summary(self) -> str:
         exo = "no exo" if self.exo is None else f"exo {self.exo.peak_torque_nm:g} N m"
-        return f"{self.name}: {self.subject.id}, {self.route.describe()}, {exo}, seed {self.seed}"
+        k = self.person.swing_hip_stiffness
+        person = "" if k == 1.0 else f", swing hip stiffness x{k:g}"
+        return (f"{self.name}: {self.subject.id}{person}, {self.route.describe()}, {exo}, "
+                f"seed {self.seed}")  # fmt: skip
 
 
 def terrain_rng(seed: int) -> np.random.Generator:
