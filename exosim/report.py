@@ -58,12 +58,7 @@ def run_arrays(run) -> dict[str, np.ndarray]:
 
     out = {f"tick/{k}": np.asarray(v) for k, v in run.ticks.items()}
     rows = stride_table(run)
-    t0, t1 = [], []
-    for k, side in enumerate(cv.SIDES):  # stride_table's order: side, then stride index
-        mhe = np.asarray(run.truth[side].mhe, float)
-        n = sum(r["k"] == k for r in rows)
-        t0 += list(mhe[:n])
-        t1 += list(mhe[1 : n + 1])
+    t0, t1 = [r["t0"] for r in rows], [r["t1"] for r in rows]
     nan = np.full(N_CYCLE, np.nan)
     out.update(
         {

@@ -46,7 +46,8 @@ def pearson(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def stride_table(run) -> list[dict]:
-    """One row per true stride of each leg: side, label, transition, tick slice, forecast."""
+    """One row per true stride of each leg: side, label, transition, true MHE times t0 and
+    t1 (s), tick slice, forecast."""
     t = run.ticks["t"]
     rows = []
     for k, side in enumerate(cv.SIDES):
@@ -67,6 +68,8 @@ def stride_table(run) -> list[dict]:
                     k=k,
                     label=label,
                     transition=prev is not None and label != prev,
+                    t0=float(t0),
+                    t1=float(t1),
                     ticks=sl,
                     forecast=forecast,
                 )

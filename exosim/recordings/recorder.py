@@ -268,8 +268,12 @@ class RerunRecorder:
         t = np.asarray(t, float).reshape(-1)
         v = np.asarray(values, float).reshape(len(t), -1)
         p = _check_path(path)
-        for ti, vi in zip(t, v, strict=True):
-            self._add(p, float(ti), vi)
+        if not len(t):
+            return
+        self._add(p, float(t[0]), v[0])  # creates the series, or checks its width
+        s = self._series[p]
+        s.t.extend(t[1:].tolist())
+        s.v.extend(v[1:])
 
     def series_names(self, path: str, names) -> None:
         """Name the series of a multi-value scalar entity (legend), once, before or after."""

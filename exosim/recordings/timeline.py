@@ -38,13 +38,12 @@ def log_truth_events(rec, legs) -> None:
                               f"{side}: {g.labels[i - 1]} -> {g.labels[i]}")  # fmt: skip
 
 
-def _stride_basics(t, thigh_deg, t0: float, t1: float) -> tuple[slice, dict[str, float]]:
-    sl = slice(int(np.searchsorted(t, t0)), int(np.searchsorted(t, t1)) + 1)
-    th = thigh_deg[sl]
+def _stride_basics(th: np.ndarray, t0: float, t1: float) -> dict[str, float]:
+    """Duration and thigh peaks of the stride t0..t1 whose thigh angles (deg) are ``th``."""
     scores = {"duration_s": t1 - t0}
     if th.size:
         scores |= {"peak_flexion_deg": float(th.max()), "peak_extension_deg": float(th.min())}
-    return sl, scores
+    return scores
 
 
 def _log_strides(rec, side: str, rows) -> None:
@@ -63,8 +62,10 @@ def log_walk(rec, arrays: dict[str, np.ndarray], legs) -> None:
         rec.log_series(f"torque/{side}/human_hip_nm", t, arrays["truth/human_torque_nm"][:, hip[k]])
         rec.log_series(f"torque/{side}/exo_nm", t, arrays["truth/exo_torque_nm"][:, k])
         thigh = arrays["truth/thigh_deg"][:, k]
-        ends = zip(g.mhe[:-1], g.mhe[1:], strict=True)
-        rows = [(float(b), _stride_basics(t, thigh, a, b)[1]) for a, b in ends]
+        rows = []
+        for a, b in zip(g.mhe[:-1], g.mhe[1:], strict=True):
+            sl = slice(int(np.searchsorted(t, a)), int(np.searchsorted(t, b)) + 1)
+            rows.append((float(b), _stride_basics(thigh[sl], float(a), float(b))))
         _log_strides(rec, side, rows)
 
 
@@ -81,11 +82,8 @@ def log_closed_loop(rec, run, faults=()) -> None:
     rows: dict[str, list] = {s: [] for s in cv.SIDES}
     for s in stride_table(run):
         k, sl, side = s["k"], s["ticks"], s["side"]
-        g = run.truth[side]
-        i = len(rows[side])
-        t0, t1 = float(g.mhe[i]), float(g.mhe[i + 1])
-        _, scores = _stride_basics(t, x["thigh_deg"][:, k], t0, t1)
         th, de = x["thigh_deg"][sl, k], x["desired_deg"][sl, k]
+        scores = _stride_basics(th, s["t0"], s["t1"])
         pe, pt = x["phase_est"][sl, k], x["phase_true"][sl, k]
         ok, okp = np.isfinite(de), np.isfinite(pe) & np.isfinite(pt)
         if ok.any():
@@ -99,7 +97,7 @@ def log_closed_loop(rec, run, faults=()) -> None:
             scores["forecast_rmse_deg"] = float(np.sqrt(np.mean((fc - resample(th)) ** 2)))
             grid = np.arange(len(fc)) / len(fc)
             forecast[sl, k] = np.interp(np.clip(pt, 0.0, 1.0), grid, fc)
-        rows[side].append((t1, scores))
+        rows[side].append((s["t1"], scores))
     for k, side in enumerate(cv.SIDES):
         rec.log_series(f"gait/{side}/phase_true", t, x["phase_true"][:, k])
         rec.log_series(f"torque/{side}/human_hip_nm", t, x["human_hip_nm"][:, k])

@@ -14,7 +14,7 @@ from exosim.gait import balance as bal
 from exosim.gait import dynamics as dyn
 from exosim.gait import summary as sm
 from exosim.gait import truth as tr
-from exosim.gait.engine import KP_PER_KG, GaitEngine, run_walk
+from exosim.gait.engine import KP_PER_KG, GaitEngine, hip_flex_stiffness, run_walk
 from exosim.humanoid import ServoActuation
 from exosim.scenario import level_walk
 from exosim.world import World
@@ -337,6 +337,12 @@ def test_helpful_exo_lowers_the_persons_swing_hip_flexion_torque(short_walk, ass
     h1, e1, *_ = _swing_means(assisted_walk)
     assert e0 == pytest.approx(0.0, abs=0.5) and e1 > 3.5  # the exo really pushed
     assert h1 < h0 - 2.0  # the person's own flexion torque dropped by a good part of it
+
+
+def test_swing_hip_stiffness_refuses_a_scale_or_ramp_out_of_range():
+    for scale, ramp in ((0.0, 0.05), (-0.1, 0.05), (math.nan, 0.05), (0.1, -0.01)):
+        with pytest.raises(ConfigError, match="swing hip stiffness"):
+            hip_flex_stiffness(np.zeros(3), [[], []], (1.0, 1.0), scale, ramp)
 
 
 @pytest.fixture(scope="module")
