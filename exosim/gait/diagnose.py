@@ -8,9 +8,10 @@ reference kinematics, so they can be measured there: the detector runs on the re
 own noiseless thigh angle and is scored against that angle's minimum in each planned stance
 (:func:`exosim.gait.truth.mhe_times`, the same definition as the walk's ground truth).
 
-Measured on route.yaml, S01..S10, code 95fcfd0: 0.73 of the reference's MHEs are found
-(misses by stance: SD 105, RD 101, LW 63, RA 34, SA 17); in physics with the same subjects
-the detector on the IMU finds 0.51-0.85.
+Measured on route.yaml, S01..S10: at code 95fcfd0, 0.73 of the reference's MHEs were found
+(misses by stance: SD 105, RD 101, LW 63, RA 34, SA 17; in physics the detector on the IMU
+found 0.61-0.85 per subject). With the detector's recent-low depth check, the monotone heel
+rise and the later ramp-descent heel rise: 0.87 (SD 92, RD 34, RA 14, LW 9, SA 9).
 
 ``exosim scenario reference FILE [--subject ID] [--seed N]`` prints both checks.
 """

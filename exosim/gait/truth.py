@@ -45,6 +45,7 @@ import numpy as np
 CONTACT_N = 20.0  # vertical GRF above this is a foot contact, N
 MIN_PHASE_S = 0.08  # contacts or flights shorter than this are debounced away, s
 MHE_PRE_CONTACT_S = 0.15  # an MHE may fall this long before its stance's contact, s
+MHE_POST_TOE_OFF_S = 0.1  # and this long after its toe off, s
 ORACLE_LEAD_S = 0.15
 
 
@@ -156,20 +157,22 @@ def contact_events(t: np.ndarray, fz: np.ndarray, threshold_n: float = CONTACT_N
 
 def mhe_times(t: np.ndarray, thigh: np.ndarray, hs: np.ndarray, to: np.ndarray) -> np.ndarray:
     """Times, s, of the thigh-angle minimum of each stance: within [heel strike -
-    ``MHE_PRE_CONTACT_S``, next toe off].
+    ``MHE_PRE_CONTACT_S``, next toe off + ``MHE_POST_TOE_OFF_S``].
 
     The window opens a little before contact because on stair descent the thigh comes down
     from the swing onto its minimum at the forefoot contact and flexes through the whole
     stance. A window whose lowest sample is its FIRST has no MHE: the thigh was still
     coming down there (e.g. contact chatter at the first step). A minimum at the window's
-    end is kept: on ramps the thigh can reach its minimum at toe off.
+    end is kept. The window closes a little after toe off because the thigh can still be
+    extending as the toes leave the ground (ramps, the last stride before a flight): a
+    window shut at toe off put the MHE there, up to 80 ms before the thigh's minimum.
     """
     out = []
     for a in hs:
         later = to[to > a]
         if not len(later):
             break
-        m = (t >= a - MHE_PRE_CONTACT_S) & (t <= later[0])
+        m = (t >= a - MHE_PRE_CONTACT_S) & (t <= later[0] + MHE_POST_TOE_OFF_S)
         if m.sum() >= 2:
             k = int(np.argmin(thigh[m]))
             if k == 0:

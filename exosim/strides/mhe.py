@@ -21,11 +21,16 @@ confirmed at the first sample where all hold:
   is at most ~+10 deg even in stair descent, ``shared/reference/gait.md``). Without it a
   wiggle in a large swing (the first step from standing reaches ~45 deg of flexion and
   dips ~1 deg on the way down) passes prominence and rise and is taken for an MHE;
-- depth: the candidate lies in the lower ``max_height_frac`` of the range from the last
-  MHE's angle (before the first MHE: the lowest filtered angle so far) to the peak: a
-  wiggle just after the swing's peak flexion (late swing) is no MHE even when its
-  prominence over the peak reaches ``min_prominence_deg``. 0.6 keeps a stair-descent MHE
-  (+6..+10 deg) after a level stride (MHE -16, peak +30) with a margin.
+- depth: the candidate lies in the lower ``max_height_frac`` of the range from the recent
+  low (the lowest filtered angle of the last ``depth_window_s``, which holds the previous
+  stride's trough) to the peak: a wiggle just after the swing's peak flexion (late swing)
+  is no MHE even when its prominence over the peak reaches ``min_prominence_deg``. 0.6
+  keeps a stair-descent MHE (+6..+10 deg) after a level stride (MHE -16, peak +30) with a
+  margin. The low is not the last MHE's angle: a detector that once took a late-swing dip
+  (+18..+23 deg at heel strike) for an MHE then measured every later dip against it and
+  stayed locked on them, stride after stride (the true MHEs fell inside the refractory
+  time). On route.yaml S01..S10 that lock cost a quarter of the reference's level-walking
+  MHEs (`exosim scenario reference`: LW misses 63 -> 15).
 
 A candidate that could not be confirmed (refractory) is dropped once the angle has risen
 ``min_prominence_deg`` above it: the search for the next peak starts again there.
@@ -49,6 +54,7 @@ within a tolerance; recall, precision and the signed delays (detected - true).
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -69,10 +75,12 @@ class MheConfig:
     min_stride_s: float = 0.5  # no two MHEs of one leg closer than this (cadence < 120/min)
     refractory_frac: float = 0.6  # nor closer than this fraction of the recent stride time
     max_angle_deg: float = 25.0  # no MHE above this thigh angle (flexed), deg
-    max_height_frac: float = 0.6  # no MHE above this fraction from the last MHE to the peak
+    max_height_frac: float = 0.6  # no MHE above this fraction from the recent low to the peak
+    depth_window_s: float = 2.0  # the recent low: the lowest filtered angle this long back
 
     def __post_init__(self) -> None:
-        for name in ("rate_hz", "cutoff_hz", "min_prominence_deg", "confirm_s", "min_stride_s"):
+        for name in ("rate_hz", "cutoff_hz", "min_prominence_deg", "confirm_s", "min_stride_s",
+                     "depth_window_s"):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"MheConfig.{name} must be a positive number, got {v!r}")
@@ -149,7 +157,8 @@ class OnlineMheDetector:
         self._peak = -math.inf  # highest filtered value since the last MHE
         self._cand: tuple[int, float, float] | None = None  # (index, t, value) after the peak
         self._prev_y = math.nan
-        self._low = math.inf  # lowest filtered value before the first MHE
+        n = max(2, int(round(self.config.depth_window_s * self.config.rate_hz)))
+        self._recent: deque[float] = deque(maxlen=n)  # the filtered values of depth_window_s
         self.filtered_deg = math.nan  # the latest filtered angle, deg
         self.events: list[MheEvent] = []
 
@@ -169,7 +178,7 @@ class OnlineMheDetector:
         i = self._n
         self._n += 1
         self.filtered_deg = y
-        self._low = min(self._low, y)
+        self._recent.append(y)
         event = None
         if y > self._peak:
             self._peak, self._cand = y, None
@@ -194,7 +203,7 @@ class OnlineMheDetector:
         _, ct, cy = self._cand
         if self._peak - cy < c.min_prominence_deg or cy > c.max_angle_deg:
             return False
-        low = self._last.angle_deg if self._last is not None else self._low
+        low = min(self._recent)
         if cy - low > c.max_height_frac * (self._peak - low):
             return False
         if self._last is not None and ct - self._last.t < self.refractory_s:

@@ -380,3 +380,13 @@ def test_same_seed_same_walk():
     assert a.keys() == b.keys()
     for k in a:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_an_mhe_just_after_toe_off_is_the_thigh_minimum():
+    """The thigh can still be extending as the toes leave the ground: the MHE is its minimum
+    (up to MHE_POST_TOE_OFF_S after toe off), not the toe-off instant."""
+    t = np.arange(0, 2, 0.01)
+    thigh = 20 * np.cos(2 * np.pi * (t - 0.55))  # minimum at 1.05 s
+    mhe = tr.mhe_times(t, thigh, np.array([0.5]), np.array([1.0]))
+    assert len(mhe) == 1 and mhe[0] == pytest.approx(1.05, abs=0.006)
+    assert tr.MHE_POST_TOE_OFF_S >= 0.05

@@ -405,3 +405,22 @@ def test_an_mhe_high_in_the_range_from_the_last_mhe_to_the_peak_is_rejected():
     # true MHE 0.5 s later (the check is what rejects the dip)
     loose = detect_online(t, y, MheConfig(max_height_frac=1.0))
     assert [round(e.t, 1) for e in loose] == [1.0, 2.1]
+
+
+def test_a_dip_once_taken_for_an_mhe_does_not_lock_the_detector_onto_later_dips():
+    # strides of 1.1 s: MHE -15 deg at k T, swing peak +30; a heel-strike dip to ~+20 deg
+    # 0.45 s before each MHE (10 deg below the peak: it passes the prominence). The record
+    # starts in a swing, so the first dip is the lowest angle seen and is taken for an MHE;
+    # the true MHE 0.45 s later falls in its refractory time. Every later dip lies high in
+    # the range from the recent low (the true MHEs) to the peak and is rejected.
+    T = 1.1
+    t = np.arange(0.55, 9.0, 1 / RATE)
+    y = 7.5 - 22.5 * np.cos(2 * np.pi * t / T)
+    for k in range(1, 10):
+        y = y - 6.0 * np.exp(-(((t - (k * T - 0.45)) / 0.04) ** 2))
+    events = [e.t for e in detect_online(t, y)]
+    assert abs(events[0] - (T - 0.45)) < 0.05  # the dip, the first thing the detector saw
+    true = np.arange(2, 9) * T
+    true = true[true < t[-1] - 0.1]
+    s = score_events(events[1:], true, tol_s=0.03)
+    assert s.recall == 1.0 and s.precision == 1.0  # back on the true MHEs from stride 2 on
