@@ -10,8 +10,8 @@ own noiseless thigh angle and is scored against that angle's minimum in each pla
 
 Measured on route.yaml, S01..S10: at code 95fcfd0, 0.73 of the reference's MHEs were found
 (misses by stance: SD 105, RD 101, LW 63, RA 34, SA 17; in physics the detector on the IMU
-found 0.61-0.85 per subject). With the detector's recent-low depth check, the monotone heel
-rise and the later ramp-descent heel rise: 0.87 (SD 92, RD 34, RA 14, LW 9, SA 9).
+found 0.59-0.84 per subject). With the detector's recent-low depth check and the later
+ramp-descent heel rise: 0.82 (SD 92, RA 47, RD 35, LW 20, SA 20).
 
 ``exosim scenario reference FILE [--subject ID] [--seed N]`` prints both checks.
 """

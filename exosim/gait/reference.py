@@ -78,9 +78,8 @@ _LAND_DUR = {"LW": 0.08, "RA": 0.08, "RD": 0.08, "SA": 0.0, "SD": 0.10}
 # earlier, while the pelvis still drops onto the lower foot, it flexed the knee as fast as
 # the body's progression extended the thigh, and the stance thigh held flat for 0.2 s, then
 # dipped again (a double trough: the online MHE detector confirmed the first dip, 0.15 s
-# early). Measured on route.yaml S01..S10 (`exosim scenario reference`, with the monotone
-# heel rise below): reference troughs the detector misses on RD 101 -> 34; in physics the
-# RD thigh range 35 -> 45 deg (band 35-50), peak extension -13.5 -> -19.5 (band -22..-10).
+# early). Measured on route.yaml S01..S10 with `exosim scenario reference`: reference
+# troughs the detector misses on RD 101 -> 34.
 _PUSH_DUR = {"LW": 0.26, "RA": 0.26, "RD": 0.18, "SA": 0.22, "SD": 0.20}
 
 
@@ -248,14 +247,13 @@ def _stance_foot(plan: FootstepPlan, f: Footstep, t: np.ndarray):
     if math.isfinite(f.t_toe_off):
         dp = min(_PUSH_DUR.get(lab, 0.2) * stride, 0.6 * stance)
         m = t > f.t_toe_off - dp
-        # heel rise accelerating up to toe off: zero rate and acceleration at heel off, and
-        # a rate that never falls before toe off (tau^3 (2 - tau): its rate's maximum is at
-        # tau = 1). The former tau^3 (2.5 - 1.5 tau) slowed in its last 17 %: the knee's
-        # flexion slowed with it while the hip moved on, and the stance thigh, which had
-        # stopped extending, extended again (a second trough). route.yaml S01..S10,
-        # reference troughs the MHE detector misses: RA 34 -> 9, SA 17 -> 8.
+        # heel rise accelerating up to toe off (zero rate and acceleration at heel off).
+        # tau^3 (2 - tau), whose rate never falls before toe off, left fewer double troughs
+        # in the reference (route.yaml S01..S10: RA 34 -> 9, SA 17 -> 8 missed by the MHE
+        # detector) but the oracle forecast of ramp ascent fell apart in the closed loop
+        # (scenarios/ci/ramp_up_short.yaml: RA forecast RMSE 1.0 -> 8.5 deg): not adopted.
         tau = np.clip((t[m] - (f.t_toe_off - dp)) / dp, 0, 1)
-        beta[m] = ps + _TOE_OFF[lab] * tau**3 * (2.0 - tau)
+        beta[m] = ps + _TOE_OFF[lab] * tau**3 * (2.5 - 1.5 * tau)
         pivot[m] = front
     # The pivot is the centre of a contact sphere (radius ``contact_inset``, its bottom on
     # the surface when the foot is flat), so the sphere touches the same spot throughout.

@@ -247,19 +247,3 @@ def test_lateral_lipm_obeys_the_pendulum():
     amp = 2 * np.abs(np.mean(y[mid] * np.exp(-1j * w * t[mid])))
     assert amp == pytest.approx(expect, rel=0.1)
 
-
-def test_the_heel_rises_ever_faster_up_to_toe_off(ref, samples):
-    """Push-off: once the heel leaves the ground the sole pitches down at a rate that never
-    falls before toe off (a heel rise that slowed near toe off let the stance thigh extend
-    again after it had stopped: a second trough that the MHE detector confirms too early)."""
-    ts, b = samples
-    checked = 0
-    for f in ref.plan.footsteps[2:-2]:
-        k = cv.SIDES.index(f.side)
-        m = (ts > f.t_toe_off - 0.12) & (ts < f.t_toe_off - 0.004)
-        pitch = b.foot_pitch[m, k]
-        rate = np.diff(pitch) / DT  # rad/s, < 0 while the heel rises
-        assert rate.max() < 0.05, f"{f.label} step {f.index}: the heel comes down in push-off"
-        assert np.all(np.diff(rate) <= 0.05), f"{f.label} step {f.index}: the heel rise slows"
-        checked += 1
-    assert checked > 10
