@@ -246,4 +246,3 @@ def test_lateral_lipm_obeys_the_pendulum():
     expect = 4 / np.pi * 0.06 / (1 + w**2 * h / 9.81)
     amp = 2 * np.abs(np.mean(y[mid] * np.exp(-1j * w * t[mid])))
     assert amp == pytest.approx(expect, rel=0.1)
-
