@@ -74,13 +74,7 @@ _J = {n: i for i, n in enumerate(JOINT_NAMES)}
 _LAND = {"LW": 0.17, "RA": 0.10, "RD": 0.15, "SA": 0.0, "SD": -0.45}
 _TOE_OFF = {"LW": -0.95, "RA": -0.85, "RD": -0.80, "SA": -0.60, "SD": -0.50}
 _LAND_DUR = {"LW": 0.08, "RA": 0.08, "RD": 0.08, "SA": 0.0, "SD": 0.10}
-# Ramp descent's heel rises later (0.18 of the stride before toe off, was 0.25): rising
-# earlier, while the pelvis still drops onto the lower foot, it flexed the knee as fast as
-# the body's progression extended the thigh, and the stance thigh held flat for 0.2 s, then
-# dipped again (a double trough: the online MHE detector confirmed the first dip, 0.15 s
-# early). Measured on route.yaml S01..S10 with `exosim scenario reference`: reference
-# troughs the detector misses on RD 101 -> 34.
-_PUSH_DUR = {"LW": 0.26, "RA": 0.26, "RD": 0.18, "SA": 0.22, "SD": 0.20}
+_PUSH_DUR = {"LW": 0.26, "RA": 0.26, "RD": 0.25, "SA": 0.22, "SD": 0.20}
 
 
 @dataclass(frozen=True)
@@ -247,11 +241,7 @@ def _stance_foot(plan: FootstepPlan, f: Footstep, t: np.ndarray):
     if math.isfinite(f.t_toe_off):
         dp = min(_PUSH_DUR.get(lab, 0.2) * stride, 0.6 * stance)
         m = t > f.t_toe_off - dp
-        # heel rise accelerating up to toe off (zero rate and acceleration at heel off).
-        # tau^3 (2 - tau), whose rate never falls before toe off, left fewer double troughs
-        # in the reference (route.yaml S01..S10: RA 34 -> 9, SA 17 -> 8 missed by the MHE
-        # detector) but the oracle forecast of ramp ascent fell apart in the closed loop
-        # (scenarios/ci/ramp_up_short.yaml: RA forecast RMSE 1.0 -> 8.5 deg): not adopted.
+        # heel rise accelerating up to toe off (zero rate and acceleration at heel off)
         tau = np.clip((t[m] - (f.t_toe_off - dp)) / dp, 0, 1)
         beta[m] = ps + _TOE_OFF[lab] * tau**3 * (2.5 - 1.5 * tau)
         pivot[m] = front
