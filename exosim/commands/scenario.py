@@ -84,13 +84,12 @@ def reference(args: argparse.Namespace) -> int:
     from exosim.scenario import load_scenario
     from exosim.subjects import get_subject
 
-    sc = load_scenario(args.file, seed=args.seed)
+    sc = load_scenario(args.file, seed=args.seed)  # --seed replaces the file's seed
     if args.subject:
         sc = replace(sc, subject=get_subject(args.subject))
-    seed = sc.seed if args.seed is None else int(args.seed)
-    chk = check_reference(reference_for_route(sc.route, sc.subject, seed))
+    chk = check_reference(reference_for_route(sc.route, sc.subject, sc.seed))
     print(
-        f"reference of {sc.name} ({sc.subject.id}, seed {seed}): {chk.n_true} MHEs, online "
+        f"reference of {sc.name} ({sc.subject.id}, seed {sc.seed}): {chk.n_true} MHEs, online "
         f"detector recall {chk.recall:.3f}, precision {chk.precision:.3f} (confirmed <= 60 ms "
         "after the stance's thigh minimum)"
     )

@@ -24,13 +24,13 @@ from dataclasses import dataclass
 
 from exosim import conventions as cv
 from exosim.gait.reference import ReferenceTrajectory, thigh_cycles, thigh_stats
-from exosim.gait.truth import mhe_times
+from exosim.gait.summary import MHE_MAX_DELAY_S
+from exosim.gait.truth import MHE_PRE_CONTACT_S, mhe_times
 from exosim.strides.mhe import EventScore, detect_online, score_confirmations
 
 import numpy as np
 
 RATE_HZ = 100.0  # the thigh IMUs' rate: the detector sees the reference at this rate
-MAX_DELAY_S = 0.06  # a detection counts 0 .. this long after the true MHE (issue's bound)
 
 
 def stance_trough_score(
@@ -38,7 +38,7 @@ def stance_trough_score(
     thigh_deg: np.ndarray,
     contacts: np.ndarray,
     toe_offs: np.ndarray,
-    max_delay_s: float = MAX_DELAY_S,
+    max_delay_s: float = MHE_MAX_DELAY_S,
 ) -> EventScore:
     """The online MHE detector on one leg's thigh angle ``thigh_deg`` (deg, sampled at
     ``t``, s) against that angle's minimum in each stance [contact, toe off] (s): a stance
@@ -75,7 +75,8 @@ def check_reference(ref: ReferenceTrajectory) -> ReferenceCheck:
         sc = stance_trough_score(t, thigh[:, k], on, off[np.isfinite(off)])
         n_true, n_det, n_match = n_true + sc.n_true, n_det + sc.n_detected, n_match + sc.n_matched
         for g in sc.missed:
-            j = max(int(np.searchsorted(on, g + 0.15)) - 1, 0)  # the stance it opens or ends
+            # the stance whose window (from MHE_PRE_CONTACT_S before contact) holds it
+            j = max(int(np.searchsorted(on, g + MHE_PRE_CONTACT_S)) - 1, 0)
             missed[steps[j].label] = missed.get(steps[j].label, 0) + 1
     # zeroed at quiet standing, as the IMU's on-board angle and gait.md's bands are
     zero = float(np.mean(thigh[0]))

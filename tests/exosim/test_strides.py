@@ -118,6 +118,7 @@ def test_butterworth_gain_matches_the_analytic_response():
         {"rise_deg": 2.0},
         {"refractory_frac": 1.0},
         {"min_prominence_deg": -1.0},
+        {"depth_window_s": -2.0},
     ],
 )
 def test_bad_config_is_rejected_quoting_the_value(kwargs):
