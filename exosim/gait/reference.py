@@ -75,6 +75,16 @@ _LAND = {"LW": 0.17, "RA": 0.10, "RD": 0.15, "SA": 0.0, "SD": -0.45}
 _TOE_OFF = {"LW": -0.95, "RA": -0.85, "RD": -0.80, "SA": -0.60, "SD": -0.50}
 _LAND_DUR = {"LW": 0.08, "RA": 0.08, "RD": 0.08, "SA": 0.0, "SD": 0.10}
 _PUSH_DUR = {"LW": 0.26, "RA": 0.26, "RD": 0.25, "SA": 0.22, "SD": 0.20}
+# The pelvis's rise into mid stance on ramps, as a fraction of the rise the stance leg's
+# reach allows above the line between the two contacts' heights (1, the default: all of it).
+# With all of it, the rise and the slope's change of height over a step leave the pelvis
+# flat for half of each step and moving at 0.6-0.7 m/s for the other half: flat from contact
+# to mid stance and then falling into the next contact going down, rising and then flat
+# going up. While the pelvis falls or holds, the stance knee flexes as fast as the body's
+# progression extends the thigh, which holds flat for 0.2-0.3 s or dips twice: no trough a
+# causal detector can confirm in time (on route.yaml, S01..S10, 109 ramp-descent and 47
+# ramp-ascent MHEs of the reference missed; 26 and 14 with these values).
+_MID_STANCE_RISE = {"RD": 0.25, "RA": 0.0}
 
 
 @dataclass(frozen=True)
@@ -511,6 +521,7 @@ def build_reference(
     d_hs = leg_reach(geo, math.radians(4.0))
     z_stand = fs[0].z + geo.standing_hip_height
     zt, zv = [0.0, fs[0].t_toe_off - 0.35], [z_stand, z_stand]
+    mids = []  # (index in zv, stance label) of the mid-stance knots
     pel_x = PchipInterpolator(t, px)
     for i in range(2, len(fs) - 1):
         f, trail = fs[i], fs[i - 1]
@@ -528,6 +539,13 @@ def build_reference(
         d_t = leg_reach(geo, max(rad[f.side]["knee"][jm], math.radians(4.0)))
         zt.append(t_mid)
         zv.append(a_m[1] + math.sqrt(max(d_t**2 - (float(pel_x(t_mid)) - a_m[0]) ** 2, 0.04)))
+        mids.append((len(zv) - 1, f.label))
+    for j, lab in mids:  # between the contact knots either side
+        b = _MID_STANCE_RISE.get(lab, 1.0)
+        if b != 1.0 and j + 1 < len(zv):
+            u = (zt[j] - zt[j - 1]) / (zt[j + 1] - zt[j - 1])
+            zl = zv[j - 1] + u * (zv[j + 1] - zv[j - 1])
+            zv[j] = zl + b * (zv[j] - zl)
     z_end = fs[-1].z + geo.standing_hip_height
     zt += [fs[-1].t_contact + 0.4, plan.t_end]
     zv += [z_end, z_end]
