@@ -228,11 +228,22 @@ def test_ci_set_matches_the_committed_baseline(capsys):
 
 
 @pytest.mark.slow
-def test_ci_set_catches_a_weakened_impedance_gain_in_tracking(capsys):
-    """K 30 -> 3 N m/rad: the CI set's person gives way to the exo (person:
-    swing_hip_stiffness 0.05), so the thigh tracks its desired angle worse and the gate
-    fails naming the tracking metric (about 20 s on 2 cores)."""
-    rc = main(["regress", "--impedance-k", "3"])
+def test_ci_set_catches_a_worsened_impedance_gain_in_tracking(capsys):
+    """K 30 -> 300 N m/rad: the CI set's person gives way to the exo (person:
+    swing_hip_stiffness 0.05), the over-stiff exo drives the thigh off its desired angle and
+    the gate fails naming the tracking metric (about 60 s on 2 cores)."""
+    rc = main(["regress", "--impedance-k", "300"])
     out = capsys.readouterr().out
     assert rc == 1, out
     assert any("tracking_rmse_deg" in line and "REGRESSED" in line for line in out.splitlines())
+
+
+@pytest.mark.slow
+def test_ci_set_catches_a_weakened_impedance_gain(capsys):
+    """K 30 -> 3 N m/rad: the exo's torque and work fall by half, and the gate fails naming
+    the torque (the thigh's tracking hardly moves: the forecasts the CI set's person walks
+    to are close to what it does anyway)."""
+    rc = main(["regress", "--impedance-k", "3"])
+    out = capsys.readouterr().out
+    assert rc == 1, out
+    assert any("peak_torque_nm" in line and "REGRESSED" in line for line in out.splitlines())
