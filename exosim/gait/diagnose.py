@@ -12,7 +12,8 @@ Measured on route.yaml, S01..S10: at code 95fcfd0, 0.73 of the reference's MHEs 
 (misses by stance: SD 105, RD 101, LW 63, RA 34, SA 17; in physics the detector on the IMU
 found 0.59-0.84 per subject). With the detector's recent-low depth check: 0.78 (SD 96,
 RD 101, RA 34, LW 15, SA 17); and with the true MHE allowed 0.1 s past toe off as well:
-0.76 (SD 96, RD 109, RA 47, LW 20, SA 20).
+0.76 (SD 96, RD 109, RA 47, LW 20, SA 20). With the ramp pelvis
+(``exosim.gait.reference._MID_STANCE_RISE``): 0.86 (SD 95, RD 26, RA 14, LW 18, SA 20).
 
 ``exosim scenario reference FILE [--subject ID] [--seed N]`` prints both checks.
 """

@@ -246,3 +246,31 @@ def test_lateral_lipm_obeys_the_pendulum():
     expect = 4 / np.pi * 0.06 / (1 + w**2 * h / 9.81)
     amp = 2 * np.abs(np.mean(y[mid] * np.exp(-1j * w * t[mid])))
     assert amp == pytest.approx(expect, rel=0.1)
+
+
+RAMPS = Route((Level(3.0), RampDown(8.0, 7.0), Level(3.0), RampUp(7.0, 7.0), Level(3.0)))
+
+
+def test_pelvis_descends_and_climbs_through_ramp_stances():
+    """Down and up a ramp the pelvis moves at about the slope's rate through each stance
+    (8 deg at ~1.2 m/s: 0.17 m/s), not flat for half a step and then at 0.6-1.2 m/s; with
+    those bursts the stance thigh held flat or dipped twice, and the online MHE detector
+    missed 8 of this walk's ramp MHEs in the noiseless plan (now 2)."""
+    from exosim.gait.diagnose import check_reference
+
+    ref = reference_for_route(RAMPS, get_subject("S01"), seed=2)
+    ts = np.arange(0.0, ref.t_end, 0.01)
+    vz = ref.sample_many(ts).pelvis_vel[:, 2]
+    for lab in ("RD", "RA"):
+        m = np.zeros(len(ts), bool)
+        for f in ref.plan.footsteps:
+            if f.label == lab and not f.standing and math.isfinite(f.t_toe_off):
+                m |= (ts >= f.t_contact) & (ts <= f.t_toe_off)
+        assert m.sum() > 200, lab  # several ramp stances
+        if lab == "RD":
+            assert vz[m].min() > -0.45 and vz[m].max() < 0.2
+        else:
+            assert vz[m].max() < 0.6 and vz[m].min() > -0.2
+    chk = check_reference(ref)
+    ramp_missed = chk.missed.get("RD", 0) + chk.missed.get("RA", 0)
+    assert chk.n_true > 25 and ramp_missed <= 3, chk.missed
