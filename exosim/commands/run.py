@@ -184,8 +184,9 @@ def _bar(args, label):
     def update(t, t_end):
         if bar.total != round(t_end, 1):
             bar.total = round(t_end, 1)
-        bar.n = round(t, 1)
-        bar.refresh()
+        step = round(t, 1) - bar.n
+        if step > 0:  # update(), not refresh(): tqdm then redraws at most every 0.1 s
+            bar.update(step)
 
     return update
 
