@@ -421,6 +421,7 @@ def run_closed_loop(
     engine = GaitEngine(seed=seed)
     world = World(scenario, driver=engine)
     rec = None
+    torch_threads = None
     rows: dict[str, list] = {
         k: []
         for k in (
@@ -445,6 +446,7 @@ def run_closed_loop(
             world.timing.control_dt_s,
             faults,
         )
+        torch_threads = _one_torch_thread()
         truth = TruthRecorder(world, engine)
         rec = recorder_factory(world) if recorder_factory is not None else None
         hip = [cv.human_joint_names().index(cv.sided("hip_flex", s)) for s in cv.SIDES]
@@ -493,7 +495,29 @@ def run_closed_loop(
 
             log_closed_loop(rec, run, faults)
     finally:
+        if torch_threads is not None:
+            import torch
+
+            torch.set_num_threads(torch_threads)
         if rec is not None:
             rec.close()
         world.close()
     return run
+
+
+def _one_torch_thread() -> int | None:
+    """Put torch's intra-op pool at one thread while the loop runs (when a forecaster has
+    loaded torch); returns the count to restore, or None. A forecast then does not depend on
+    how many cores the process may use: two threads sum in another order than one, about
+    1e-7 deg apart, and over route.yaml the walk's chaos grew that into 0.1 deg of tracking
+    RMSE (S08 seed 3: 4.32 unpinned against 4.44 under ``taskset -c 0``). The latency the
+    loop models (``NOMINAL_LATENCY_S``) is the one-thread latency too."""
+    import sys
+
+    if "torch" not in sys.modules:
+        return None
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    return n
