@@ -26,6 +26,7 @@ the logs that :mod:`exosim.scoring` scores.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections import Counter, deque
 from collections.abc import Callable
@@ -512,8 +513,6 @@ def _one_torch_thread() -> int | None:
     1e-7 deg apart, and over route.yaml the walk's chaos grew that into 0.1 deg of tracking
     RMSE (S08 seed 3: 4.32 unpinned against 4.44 under ``taskset -c 0``). The latency the
     loop models (``NOMINAL_LATENCY_S``) is the one-thread latency too."""
-    import sys
-
     if "torch" not in sys.modules:
         return None
     import torch

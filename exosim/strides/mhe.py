@@ -203,10 +203,10 @@ class OnlineMheDetector:
         _, ct, cy = self._cand
         if self._peak - cy < c.min_prominence_deg or cy > c.max_angle_deg:
             return False
-        low = min(self._recent)
-        if cy - low > c.max_height_frac * (self._peak - low):
-            return False
         if self._last is not None and ct - self._last.t < self.refractory_s:
+            return False
+        low = min(self._recent)  # O(window): after the cheap checks, called on rising samples
+        if cy - low > c.max_height_frac * (self._peak - low):
             return False
         rise = y - cy
         held = t - ct >= c.confirm_s - 1e-9
