@@ -44,6 +44,7 @@ Example::
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -607,6 +608,17 @@ class AlignConfig:
             raise ControllerConfigError(f"AlignConfig weights must be >= 0: {self!r}")
 
 
+@functools.cache
+def _log_grid(t_min_s: float, t_max_s: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(log T, T) of :func:`align_stride_time`'s candidate stride times, read-only
+    (computed once: the phase asks every sample)."""
+    logT = np.linspace(math.log(t_min_s), math.log(t_max_s), n)
+    T = np.exp(logT)
+    logT.setflags(write=False)
+    T.setflags(write=False)
+    return logT, T
+
+
 def align_stride_time(
     t_since_s: np.ndarray,
     theta_deg: np.ndarray,
@@ -631,8 +643,8 @@ def align_stride_time(
     f = np.asarray(forecast_deg, float)
     grid_u = np.arange(len(f) + 1) / len(f)
     shape = np.append(f, f[0])  # the stride closes on the next one's start
-    logT = np.linspace(math.log(c.t_min_s), math.log(c.t_max_s), c.n_grid)
-    u = np.clip(ts[None, :] / np.exp(logT)[:, None], 0.0, 1.0)
+    logT, T_grid = _log_grid(c.t_min_s, c.t_max_s, c.n_grid)
+    u = np.clip(ts[None, :] / T_grid[:, None], 0.0, 1.0)
     r = np.interp(u, grid_u, shape) - y[None, :]  # (G, n)
     n = len(ts)
     mean = r.mean(axis=1)

@@ -23,6 +23,7 @@ generalized force in MuJoCo's convention: force N (world), then torque N m (pelv
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -149,23 +150,44 @@ def leg_offset(
     leg_dofs: np.ndarray,
     delta_world: np.ndarray,
     damping: float = 1e-3,
+    jac_buf: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Joint offsets, rad, of the leg's dofs ``leg_dofs`` (hip flex/add/rot, knee, ankle
     flex/inv) that move the foot by ``delta_world`` (3,) m relative to the pelvis and keep
     its orientation: damped least squares on the foot body's live Jacobian (relative to the
-    pelvis, since only the leg's own dofs enter)."""
-    jp = np.zeros((3, model.nv))
-    jr = np.zeros((3, model.nv))
+    pelvis, since only the leg's own dofs enter). ``jac_buf``: two (3, nv) arrays to reuse
+    (a per-tick caller saves the allocations; MuJoCo overwrites them whole)."""
+    if jac_buf is None:
+        jac_buf = (np.zeros((3, model.nv)), np.zeros((3, model.nv)))
+    jp, jr = jac_buf
     mujoco.mj_jacBody(model, data, jp, jr, int(foot_body))
-    A = np.vstack([jp[:, leg_dofs], jr[:, leg_dofs]])  # (6, n)
-    b = np.concatenate([np.asarray(delta_world, float), np.zeros(3)])
-    n = A.shape[1]
-    return np.linalg.solve(A.T @ A + damping * np.eye(n), A.T @ b)
+    n = len(leg_dofs)
+    A = np.empty((6, n))  # (6, n)
+    A[:3] = jp[:, leg_dofs]
+    A[3:] = jr[:, leg_dofs]
+    b = np.zeros(6)
+    b[:3] = delta_world
+    return np.linalg.solve(A.T @ A + damping * _eye(n), A.T @ b)
+
+
+@functools.cache
+def _eye(n: int) -> np.ndarray:
+    out = np.eye(n)
+    out.setflags(write=False)
+    return out
+
+
+def cross3(a, b) -> np.ndarray:
+    """``np.cross`` of two 3-vectors (the same products and differences, so the same floats)
+    without its dispatch, which cost 100 us per call in a 2 ms control tick."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def clip_norm(x: np.ndarray, limit: float) -> np.ndarray:
     """``x`` scaled down to norm ``limit`` if it is longer (unchanged otherwise)."""
-    nrm = float(np.linalg.norm(x))
+    nrm = math.sqrt(float(x @ x))  # np.linalg.norm's own arithmetic, without its overhead
     return x if nrm <= limit or nrm == 0 else x * (limit / nrm)
 
 

@@ -228,6 +228,7 @@ class GaitEngine:
             np.array([names.index(cv.sided(j, s)) for j in LEG_JOINTS]) for s in cv.SIDES
         ]
         self._leg_dof = [self.adr.joint_dof[jj] for jj in self._leg_j]
+        self._leg_jac = (np.zeros((3, m.nv)), np.zeros((3, m.nv)))  # leg_offset's buffers
         self._swings = [_swing_table(ref.plan, s) for s in cv.SIDES]
         self._hf = np.array([names.index(cv.sided("hip_flex", s)) for s in cv.SIDES])
         self._hf_act = np.asarray(self._acts)[self._hf]
@@ -358,7 +359,7 @@ class GaitEngine:
         # xfrc acts at the pelvis CoM: move the torque's reference point from the origin
         com_off = d.xipos[h.pelvis] - d.xpos[h.pelvis]
         d.xfrc_applied[h.pelvis, :3] = Fr
-        d.xfrc_applied[h.pelvis, 3:] = Tr - np.cross(com_off, Fr)
+        d.xfrc_applied[h.pelvis, 3:] = Tr - bal.cross3(com_off, Fr)
         self.residual = np.concatenate([Fr, Tr])
         # foot placement: swing feet land beyond the plan by the CoM's capture-point error
         c_err = d.subtree_com[h.pelvis] - self._at(self._com, tau)
@@ -370,7 +371,7 @@ class GaitEngine:
             shift = self._placement(k_side, tau, cp)
             if np.any(shift != 0.0):
                 off = bal.leg_offset(m, d, self.adr.foot_body[k_side], self._leg_dof[k_side],
-                                     shift)  # fmt: skip
+                                     shift, jac_buf=self._leg_jac)  # fmt: skip
                 dq[self._leg_j[k_side]] = off
         # reference clock: runs slower while the pelvis lags the reference, faster if ahead
         speed = max(float(v_ref[0]), 0.5)

@@ -58,7 +58,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import butter, find_peaks, sosfilt, sosfilt_zi, sosfiltfilt
+from scipy.signal import butter, find_peaks, sosfilt_zi, sosfiltfilt
 
 
 @dataclass(frozen=True)
@@ -130,6 +130,39 @@ class MheEvent:
         return self.t_confirmed - self.t
 
 
+class StreamingSos:
+    """``scipy.signal.sosfilt`` one sample at a time: direct form II transposed, the same
+    products and sums in the same order as scipy's loop (so the same floats; a test checks).
+
+    Written here because ``sosfilt`` costs about 100 us per call whatever the length: at one
+    call per IMU sample per leg that was a tenth of the closed loop's time.
+    """
+
+    def __init__(self, sos: np.ndarray):
+        sos = np.asarray(sos, float)
+        if sos.ndim != 2 or sos.shape[1] != 6 or not np.all(sos[:, 3] == 1.0):
+            raise ValueError(f"sos must be (n_sections, 6) with a0 = 1, got {sos!r}")
+        self._c = [tuple(float(v) for v in row) for row in sos]
+        self._z = [[0.0, 0.0] for _ in self._c]
+
+    def set_state(self, zi: np.ndarray) -> None:
+        """The filter state, (n_sections, 2) as ``sosfilt``'s ``zi``."""
+        self._z = [[float(a), float(b)] for a, b in np.asarray(zi, float).reshape(-1, 2)]
+
+    @property
+    def state(self) -> np.ndarray:
+        return np.array(self._z)
+
+    def step(self, x: float) -> float:
+        """Filter one sample."""
+        for (b0, b1, b2, _, a1, a2), z in zip(self._c, self._z, strict=True):
+            y = b0 * x + z[0]
+            z[0] = b1 * x - a1 * y + z[1]
+            z[1] = b2 * x - a2 * y
+            x = y
+        return x
+
+
 @dataclass
 class OnlineMheDetector:
     """Causal MHE detector of one leg; feed it every sample with :meth:`step`.
@@ -146,6 +179,7 @@ class OnlineMheDetector:
     def __post_init__(self) -> None:
         self._sos = self.config.sos()
         self._zi0 = sosfilt_zi(self._sos)  # steady state for a unit step
+        self._filter = StreamingSos(self._sos)
         self.reset()
 
     def reset(self) -> None:
@@ -170,11 +204,11 @@ class OnlineMheDetector:
 
     def step(self, t: float, angle_deg: float) -> MheEvent | None:
         """Take one sample (time ``t``, s; thigh angle, deg); return the MHE it confirms."""
-        x = np.array([float(angle_deg)])
+        x = float(angle_deg)
         if self._zi is None:
-            self._zi = self._zi0 * x[0]
-        y_arr, self._zi = sosfilt(self._sos, x, zi=self._zi)
-        y = float(y_arr[0])
+            self._zi = self._zi0 * x
+            self._filter.set_state(self._zi)
+        y = self._filter.step(x)
         i = self._n
         self._n += 1
         self.filtered_deg = y

@@ -259,6 +259,15 @@ def test_leg_offset_moves_the_foot_relative_to_the_pelvis(servo_world):
     assert np.abs(d.xmat[foot] - R0).max() < 5e-3  # the sole keeps its orientation
 
 
+def test_cross3_and_clip_norm_give_numpys_floats():
+    rng = np.random.default_rng(4)
+    for a, b in rng.standard_normal((200, 2, 3)) * [[1.0], [1e3]]:
+        np.testing.assert_array_equal(bal.cross3(a, b), np.cross(a, b))
+        lim = 0.5 * float(np.linalg.norm(a))
+        np.testing.assert_array_equal(bal.clip_norm(a, lim), a * (lim / np.linalg.norm(a)))
+        assert bal.clip_norm(a, 2 * lim) is a
+
+
 # --- physics ---------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def short_walk():

@@ -25,10 +25,11 @@ from exosim.strides import (
     segment_offline,
     true_mhe_times,
 )
+from exosim.strides.mhe import StreamingSos
 
 import numpy as np
 import pytest
-from scipy.signal import sosfilt, sosfilt_zi
+from scipy.signal import butter, sosfilt, sosfilt_zi
 
 RATE = 100.0
 
@@ -95,7 +96,21 @@ def test_online_filter_is_the_causal_butterworth_with_carried_state():
     sos = MheConfig().sos()
     assert sos.shape == (1, 6)  # one section: a 2nd-order filter
     want, _ = sosfilt(sos, x, zi=sosfilt_zi(sos) * x[0])
-    np.testing.assert_allclose(out, want, atol=1e-12)
+    np.testing.assert_array_equal(out, want)  # the same floats, not just close
+
+
+@pytest.mark.parametrize("order, cutoff", [(2, 0.3), (4, 0.2), (6, 0.05)])
+def test_streaming_sos_gives_sosfilts_floats_for_any_number_of_sections(order, cutoff):
+    sos = butter(order, cutoff, output="sos")
+    x = np.random.default_rng(order).standard_normal(2000).cumsum()
+    zi = sosfilt_zi(sos) * x[0]
+    want, zf = sosfilt(sos, x, zi=zi)
+    f = StreamingSos(sos)
+    f.set_state(zi)
+    np.testing.assert_array_equal([f.step(float(v)) for v in x], want)
+    np.testing.assert_array_equal(f.state, zf)
+    with pytest.raises(ValueError, match="a0 = 1"):
+        StreamingSos(np.ones((1, 6)) * 2)
 
 
 def test_butterworth_gain_matches_the_analytic_response():
