@@ -19,7 +19,6 @@ Geometry (world frame, z up, walking along +x, metres)
 from __future__ import annotations
 
 import bisect
-
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, overload
 

@@ -178,9 +178,9 @@ def test_the_cli_lists_every_phase_estimator():
 def test_the_loop_runs_torch_on_one_thread_and_gives_the_count_back():
     """A forecast must not depend on how many cores the process may use (two threads sum
     in another order than one): the loop puts torch at one thread and returns the count."""
-    import torch
-
     from exosim.loop import _one_torch_thread
+
+    import torch
 
     before = torch.get_num_threads()
     torch.set_num_threads(2)
