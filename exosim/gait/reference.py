@@ -9,7 +9,9 @@ How the motion is made (world frame of :mod:`exosim.conventions`; x forward, z u
    template's contact phase at foot contact and its toe-off phase at toe off.
 2. Stance feet are fixed to their footsteps: a heel rocker after contact on level ground and
    ramps (forefoot rocker on stair descent), flat, then a toe rocker up to toe off; the
-   pivot point never moves.
+   pivot point never moves. On level ground and ramp descent the push-off is led by the
+   thigh (:func:`_thigh_led_push`): it starts to flex before the toe leaves, as people's
+   does, and the knee and heel rise follow from the toe staying put.
 3. Pelvis (mid-point of the hip joint centres, as in :mod:`exosim.humanoid`): forward
    position through knots at each foot contact placed between the feet as the templates'
    leg angles put it, smoothed; height so that the stance knee follows the template knee
@@ -85,6 +87,14 @@ _PUSH_DUR = {"LW": 0.26, "RA": 0.26, "RD": 0.25, "SA": 0.22, "SD": 0.20}
 # causal detector can confirm in time (on route.yaml, S01..S10, 109 ramp-descent and 47
 # ramp-ascent MHEs of the reference missed; 26 and 14 with these values).
 _MID_STANCE_RISE = {"RD": 0.25, "RA": 0.0}
+# Terrains whose push-off the thigh leads (:func:`_thigh_led_push`), and how far: the share
+# of the template's thigh change since heel off that the thigh takes by toe off. Route.yaml
+# S01..S10: reference MHE recall 0.855 -> 0.890 (misses LW 18 -> 8, RD 26 -> 1); physics
+# online recall mean 0.863 -> 0.883 (RD misses 16 -> 3). A share of 0.5 gave 0.871 in
+# physics, 1.0 put LW peak flexion up to 35.6 deg. On ramp ascent it made the trough worse
+# (reference RA misses 14 -> 84 at 0.5): RA and the stairs keep the toe rocker's profile.
+THIGH_LED_PUSH = frozenset({"LW", "RD"})
+PUSH_LEAD = 0.35
 
 
 @dataclass(frozen=True)
@@ -234,10 +244,7 @@ def _stance_foot(plan: FootstepPlan, f: Footstep, t: np.ndarray):
     ps, lab = f.pitch, f.label
     stance = (f.t_toe_off - f.t_contact) if math.isfinite(f.t_toe_off) else 1.0
     stride = stance / 0.62
-    x_ball = f.x + geo.ball_fwd
-    x_toe = f.x + geo.toe_fwd - geo.contact_inset
-    toe_over = any(x_ball < e[0] < x_toe + 0.01 for e in plan.stair_edges)
-    front = geo.ball_fwd if toe_over else geo.toe_fwd - geo.contact_inset
+    front, _ = _push_pivot(plan, f)
     heel = -geo.heel_back + geo.contact_inset
     beta = np.full_like(t, ps)
     pivot = np.zeros_like(t)
@@ -249,7 +256,7 @@ def _stance_foot(plan: FootstepPlan, f: Footstep, t: np.ndarray):
             beta[m] = ps + land * (1 - smoothstep((t[m] - f.t_contact) / dl))
             pivot[m] = heel if land > 0 else front
     if math.isfinite(f.t_toe_off):
-        dp = min(_PUSH_DUR.get(lab, 0.2) * stride, 0.6 * stance)
+        dp = _push_duration(f)
         m = t > f.t_toe_off - dp
         # heel rise accelerating up to toe off (zero rate and acceleration at heel off)
         tau = np.clip((t[m] - (f.t_toe_off - dp)) / dp, 0, 1)
@@ -262,6 +269,67 @@ def _stance_foot(plan: FootstepPlan, f: Footstep, t: np.ndarray):
     ax, az = rotate_xz(beta, pivot, -geo.ankle_height + r)
     ankle = np.stack([f.x + pxw - ax, f.z + pzw - az], axis=1)
     return ankle, beta
+
+
+def _push_duration(f: Footstep) -> float:
+    """Heel off to toe off of footstep ``f`` (finite toe off), s."""
+    stance = f.t_toe_off - f.t_contact
+    return min(_PUSH_DUR.get(f.label, 0.2) * stance / 0.62, 0.6 * stance)
+
+
+def _push_pivot(plan: FootstepPlan, f: Footstep) -> tuple[float, np.ndarray]:
+    """(foot-frame x of the push-off pivot sphere's centre, its world x-z (2,)) of ``f``."""
+    geo = plan.geometry
+    x_ball = f.x + geo.ball_fwd
+    x_toe = f.x + geo.toe_fwd - geo.contact_inset
+    toe_over = any(x_ball < e[0] < x_toe + 0.01 for e in plan.stair_edges)
+    front = geo.ball_fwd if toe_over else geo.toe_fwd - geo.contact_inset
+    pxw, pzw = rotate_xz(f.pitch, front, geo.contact_inset)
+    return front, np.array([f.x + pxw, f.z + pzw])
+
+
+def _thigh_led_push(plan: FootstepPlan, f: Footstep, leg: _Leg, times: np.ndarray, hip_of,
+                    g_of):  # fmt: skip
+    """Push-off of footstep ``f`` led by the thigh: (ankle (N, 2), pitch (N,), thigh (N,),
+    knee (N,)) at ``times`` within its push (heel off to toe off), rad.
+
+    With the hip placed and the toe pivot fixed, the leg has one free angle in push-off;
+    the toe rocker of :func:`_stance_foot` spends it on a set heel-rise profile, and the
+    thigh then stays flat for the last 0.1-0.2 s of stance, its minimum at toe off. People
+    flex the thigh from the MHE on, before the toe leaves (gait.md: peak extension near
+    50 % of the cycle, toe off at 60 %). Here the thigh's change since heel off follows the
+    template's, handed over from the rocker's by a smoothstep over the push; the knee and
+    the heel rise are what keeps the toe pivot on its spot (ankle on the circle of the
+    shank about the knee and of the foot about the pivot).
+    """
+    geo = plan.geometry
+    dp = _push_duration(f)
+    t_ho = f.t_toe_off - dp
+    tt = np.append(np.asarray(times, float), t_ho)
+    a0, _ = _stance_foot(plan, f, tt)
+    H = hip_of(tt)
+    th_ik, _ = leg_ik(geo, a0[:, 0] - H[:, 0], a0[:, 1] - H[:, 1])
+    tpl = np.radians(_template_channels(leg, tt, g_of(tt))["thigh"])
+    w = PUSH_LEAD * smoothstep(np.clip((tt - t_ho) / dp, 0.0, 1.0))
+    th = th_ik + w * ((tpl - tpl[-1]) - (th_ik - th_ik[-1]))
+    th, H, a0 = th[:-1], H[:-1], a0[:-1]
+    K = H + geo.thigh * np.stack([np.sin(th), -np.cos(th)], 1)
+    front, C = _push_pivot(plan, f)
+    p_loc = np.array([front, geo.contact_inset - geo.ankle_height])
+    Lf, L2 = float(np.hypot(*p_loc)), geo.shank
+    D = C - K
+    d = np.clip(np.hypot(D[:, 0], D[:, 1]), abs(L2 - Lf) + 1e-6, L2 + Lf - 1e-6)
+    u = D / d[:, None]
+    a = (L2**2 - Lf**2 + d**2) / (2 * d)
+    hh = np.sqrt(np.maximum(L2**2 - a**2, 0.0))
+    perp = np.stack([-u[:, 1], u[:, 0]], 1)
+    roots = [K + a[:, None] * u + sg * hh[:, None] * perp for sg in (1.0, -1.0)]
+    near = np.linalg.norm(roots[0] - a0, axis=1) <= np.linalg.norm(roots[1] - a0, axis=1)
+    A = np.where(near[:, None], roots[0], roots[1])
+    V = C - A
+    beta = np.arctan2(V[:, 1], V[:, 0]) - math.atan2(p_loc[1], p_loc[0])
+    sh = np.arctan2(A[:, 0] - K[:, 0], K[:, 1] - A[:, 1])
+    return A, beta, th, th - sh
 
 
 def _euler_matrix(yaw, pitch, roll):
@@ -354,11 +422,24 @@ def _geometric_legs(plan, route, t, g, legs, rad, contact, ankle, pitch, foot_y,
         DF[s][c] = pitch[s][c] - (TH[s][c] - KN[s][c])
         leg = legs[s]
 
-        def stance_state(f, times, hip_of=spl_hip[s]):
+        g_of = lambda x: np.interp(x, t, g)  # noqa: E731
+
+        def foot_state(f, times, hip_of=spl_hip[s], leg=leg):
+            """Stance ankle (N, 2) and pitch (N,) of ``f``, thigh-led in its push."""
             a, b = _stance_foot(plan, f, times)
-            dd = a - hip_of(times)
-            th, kn = leg_ik(geo, dd[:, 0], dd[:, 1])
-            return np.stack([th, kn, b - (th - kn)], 1)
+            if f.label in THIGH_LED_PUSH and not f.standing and math.isfinite(f.t_toe_off):
+                m = times > f.t_toe_off - _push_duration(f)
+                if m.any():
+                    a[m], b[m], _, _ = _thigh_led_push(plan, f, leg, times[m], hip_of, g_of)
+            return a, b
+
+        for f in leg.steps:
+            if f.label in THIGH_LED_PUSH and not f.standing and math.isfinite(f.t_toe_off):
+                m = c & (t > f.t_toe_off - _push_duration(f)) & (t <= f.t_toe_off)
+                if m.any():
+                    A, B, th, kn = _thigh_led_push(plan, f, leg, t[m], spl_hip[s], g_of)
+                    ankle[s][m], pitch[s][m] = A, B
+                    TH[s][m], KN[s][m], DF[s][m] = th, kn, B - (th - kn)
 
         for j in range(len(leg.steps) - 1):
             f0, f1 = leg.steps[j], leg.steps[j + 1]
@@ -379,7 +460,7 @@ def _geometric_legs(plan, route, t, g, legs, rad, contact, ankle, pitch, foot_y,
             P, V, A = _one_sided(ae, h)
             # stance foot states at the ends, from inside the stances
             sa = np.array([t_a, t_a - h, t_a - 2 * h, t_b, t_b + h, t_b + 2 * h])
-            fa = np.vstack([np.column_stack(_stance_foot(plan, f0, sa[:3])),
+            fa = np.vstack([np.column_stack(foot_state(f0, sa[:3])),
                             np.column_stack(_stance_foot(plan, f1, sa[3:]))])  # fmt: skip
             S, SV, SA = _one_sided(fa, -h)
             D, DV, DA = S - P, SV - V, SA - A

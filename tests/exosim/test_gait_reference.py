@@ -274,3 +274,60 @@ def test_pelvis_descends_and_climbs_through_ramp_stances():
     chk = check_reference(ref)
     ramp_missed = chk.missed.get("RD", 0) + chk.missed.get("RA", 0)
     assert chk.n_true > 25 and ramp_missed <= 3, chk.missed
+
+
+def _push_steps(ref, label):
+    return [f for f in ref.plan.footsteps
+            if f.label == label and not f.standing and math.isfinite(f.t_toe_off)]  # fmt: skip
+
+
+def test_thigh_led_push_keeps_the_toe_on_its_spot_and_the_foot_on_the_shank():
+    """The push-off solved from the thigh: the toe's contact sphere stays where it landed,
+    the ankle stays a shank's length from the knee, and at heel off it is the rocker's."""
+    from exosim.gait import reference as rf
+    from exosim.gait.ik import foot_point
+
+    ref = reference_for_route(RAMPS, get_subject("S01"), seed=2)
+    geo = ref.plan.geometry
+    f = _push_steps(ref, "LW")[3]
+    # any leg timeline and hip path: the geometry must hold whatever the thigh does
+    leg = rf._leg_timeline(ref.plan, f.side, get_subject("S01"), np.random.default_rng(0))
+    ts = np.arange(0.0, ref.t_end, 0.005)
+    S = ref.sample_many(ts)
+    hip_of = lambda x: np.stack(  # noqa: E731
+        [np.interp(x, ts, S.pelvis_pos[:, 0]), np.interp(x, ts, S.pelvis_pos[:, 2])], 1
+    )
+    g_of = lambda x: np.ones_like(x)  # noqa: E731
+    dp = rf._push_duration(f)
+    times = np.linspace(f.t_toe_off - dp, f.t_toe_off, 30)
+    A, beta, th, kn = rf._thigh_led_push(ref.plan, f, leg, times, hip_of, g_of)
+    front, C = rf._push_pivot(ref.plan, f)
+    toe = foot_point(A, beta, (front, geo.contact_inset - geo.ankle_height))
+    np.testing.assert_allclose(toe, np.tile(C, (len(times), 1)), atol=1e-9)
+    K = hip_of(times) + geo.thigh * np.stack([np.sin(th), -np.cos(th)], 1)
+    np.testing.assert_allclose(np.linalg.norm(A - K, axis=1), geo.shank, atol=1e-9)
+    a0, b0 = rf._stance_foot(ref.plan, f, times[:1])
+    np.testing.assert_allclose(A[0], a0[0], atol=1e-6)
+    assert beta[0] == pytest.approx(b0[0], abs=1e-6)
+    assert np.all(np.diff(beta) < 1e-9)  # the heel keeps rising
+
+
+def test_ramp_descent_thigh_extends_most_before_toe_off_in_a_rounded_trough():
+    """On ramp descent the toe rocker's set heel rise held the stance thigh flat into toe
+    off: here its trough rose only 0.41-0.43 deg 50 ms either side of the minimum (on
+    route.yaml a tenth of the RD minima came at or after toe off), and the online MHE
+    detector took such flats early. Led by the thigh the trough rises >= 0.7 deg, and every
+    minimum still comes >= 50 ms before toe off (people: MHE at ~51 %, toe off ~61 %)."""
+    ref = reference_for_route(RAMPS, get_subject("S01"), seed=2)
+    ts = np.arange(ref.t0, ref.t_end, 0.005)
+    thigh = ref.sample_many(ts).thigh_deg
+    lead, rise = [], []
+    for f in _push_steps(ref, "RD")[1:]:
+        k = cv.SIDES.index(f.side)
+        m = np.flatnonzero((ts >= f.t_contact) & (ts <= f.t_toe_off + 0.1))
+        i = m[np.argmin(thigh[m, k])]
+        lead.append(f.t_toe_off - ts[i])
+        rise.append(min(thigh[i - 10, k], thigh[i + 10, k]) - thigh[i, k])
+    assert len(lead) >= 8
+    assert min(lead) >= 0.05, lead
+    assert min(rise) >= 0.7, rise
