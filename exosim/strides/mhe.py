@@ -69,8 +69,15 @@ class MheConfig:
     cutoff_hz: float = 30.0  # the paper's low-pass
     order: int = 2  # the paper's 2nd-order Butterworth
     min_prominence_deg: float = 8.0  # below the smallest stride range (SD, ~18-24 deg)
+    # A minimum is confirmed at once by a rise of hysteresis_deg, or after confirm_s by a
+    # rise of rise_deg. The simulated thigh's stance troughs are often flat or double (a
+    # first dip 0.3-1 deg above the minimum, 0.1-0.15 s before it); a quick confirm takes the
+    # first dip. On the physics walks of route.yaml (chosen on S01..S05, checked on S06..S10)
+    # a timed rise of 0.1 deg found 0.91 / 0.86 of the true MHEs at a precision of 0.87,
+    # 0.2 deg 0.92 / 0.87 at 0.88. Waiting longer finds more (40 ms: 0.95 / 0.89) but puts
+    # the confirmation of a smooth human minimum under 0.2 deg of noise 62-69 ms late.
     hysteresis_deg: float = 1.0  # a rise this large confirms a minimum at once
-    rise_deg: float = 0.1  # the least rise for a timed confirm (IMU angle noise ~0.02-0.1 deg)
+    rise_deg: float = 0.2  # the least rise for a timed confirm (IMU angle noise ~0.02-0.1 deg)
     confirm_s: float = 0.02  # a minimum that held this long (and rose rise_deg) is confirmed
     min_stride_s: float = 0.5  # no two MHEs of one leg closer than this (cadence < 120/min)
     refractory_frac: float = 0.6  # nor closer than this fraction of the recent stride time

@@ -143,9 +143,9 @@ def test_bad_config_is_rejected_quoting_the_value(kwargs):
 
 def test_confirmation_bound_formula():
     c = MheConfig()
-    # steep minimum: the hold time rules; shallow: the time to rise rise_deg = 0.1 deg
+    # steep minimum: the hold time rules; shallow: the time to rise rise_deg = 0.2 deg
     assert confirmation_bound_s(1e4, c) == pytest.approx(0.02 + 0.01)
-    assert confirmation_bound_s(50.0, c) == pytest.approx(math.sqrt(2 * 0.1 / 50.0) + 0.01)
+    assert confirmation_bound_s(50.0, c) == pytest.approx(math.sqrt(2 * 0.2 / 50.0) + 0.01)
     with pytest.raises(ValueError, match="-1"):
         confirmation_bound_s(-1.0)
 
