@@ -415,14 +415,13 @@ def _geometric_legs(plan, route, t, g, legs, rad, contact, ankle, pitch, foot_y,
     KN = {s: np.zeros(n) for s in cv.SIDES}
     DF = {s: np.zeros(n) for s in cv.SIDES}
     h = 0.004
+    g_of = lambda x: np.interp(x, t, g)  # noqa: E731  (the walk weight at any time)
     for s in cv.SIDES:
         c = contact[s]
         d = ankle[s][c] - hip[s][c][:, [0, 2]]
         TH[s][c], KN[s][c] = leg_ik(geo, d[:, 0], d[:, 1])
         DF[s][c] = pitch[s][c] - (TH[s][c] - KN[s][c])
         leg = legs[s]
-
-        g_of = lambda x: np.interp(x, t, g)  # noqa: E731
 
         def foot_state(f, times, hip_of=spl_hip[s], leg=leg):
             """Stance ankle (N, 2) and pitch (N,) of ``f``, thigh-led in its push."""
