@@ -14,6 +14,9 @@ found 0.59-0.84 per subject). With the detector's recent-low depth check: 0.78 (
 RD 101, RA 34, LW 15, SA 17); and with the true MHE allowed 0.1 s past toe off as well:
 0.76 (SD 96, RD 109, RA 47, LW 20, SA 20). With the ramp pelvis
 (``exosim.gait.reference._MID_STANCE_RISE``): 0.86 (SD 95, RD 26, RA 14, LW 18, SA 20).
+With the thigh-led push-off on level ground and ramp descent
+(``exosim.gait.reference._thigh_led_push``) and the detector's 0.2 deg timed rise: 0.89
+(SD 88, SA 20, RA 11, LW 8, RD 1).
 
 ``exosim scenario reference FILE [--subject ID] [--seed N]`` prints both checks.
 """
