@@ -182,8 +182,11 @@ def _bar(args, label):
     bar = tqdm(total=0, desc=label, unit="sim s", leave=False)
 
     def update(t, t_end):
-        if bar.total != round(t_end, 1):
-            bar.total = round(t_end, 1)
+        # the sim clock can run past the plan's end: the reference clock slows while the
+        # body lags it (tqdm warned "clamping frac to range [0, 1]")
+        total = max(round(t_end, 1), round(t, 1))
+        if bar.total != total:
+            bar.total = total
         step = round(t, 1) - bar.n
         if step > 0:  # update(), not refresh(): tqdm then redraws at most every 0.1 s
             bar.update(step)
