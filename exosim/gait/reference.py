@@ -288,6 +288,11 @@ def _push_pivot(plan: FootstepPlan, f: Footstep) -> tuple[float, np.ndarray]:
     return front, np.array([f.x + pxw, f.z + pzw])
 
 
+def _thigh_led(f: Footstep) -> bool:
+    """Whether footstep ``f``'s push-off is thigh-led (:data:`THIGH_LED_PUSH`)."""
+    return f.label in THIGH_LED_PUSH and not f.standing and math.isfinite(f.t_toe_off)
+
+
 def _thigh_led_push(plan: FootstepPlan, f: Footstep, leg: _Leg, times: np.ndarray, hip_of,
                     g_of):  # fmt: skip
     """Push-off of footstep ``f`` led by the thigh: (ankle (N, 2), pitch (N,), thigh (N,),
@@ -426,14 +431,14 @@ def _geometric_legs(plan, route, t, g, legs, rad, contact, ankle, pitch, foot_y,
         def foot_state(f, times, hip_of=spl_hip[s], leg=leg):
             """Stance ankle (N, 2) and pitch (N,) of ``f``, thigh-led in its push."""
             a, b = _stance_foot(plan, f, times)
-            if f.label in THIGH_LED_PUSH and not f.standing and math.isfinite(f.t_toe_off):
+            if _thigh_led(f):
                 m = times > f.t_toe_off - _push_duration(f)
                 if m.any():
                     a[m], b[m], _, _ = _thigh_led_push(plan, f, leg, times[m], hip_of, g_of)
             return a, b
 
         for f in leg.steps:
-            if f.label in THIGH_LED_PUSH and not f.standing and math.isfinite(f.t_toe_off):
+            if _thigh_led(f):
                 m = c & (t > f.t_toe_off - _push_duration(f)) & (t <= f.t_toe_off)
                 if m.any():
                     A, B, th, kn = _thigh_led_push(plan, f, leg, t[m], spl_hip[s], g_of)

@@ -191,7 +191,7 @@ class OnlineMheDetector:
 
     def reset(self) -> None:
         """Forget the filter state and every event."""
-        self._zi: np.ndarray | None = None
+        self._primed = False  # the filter state set from the first sample
         self._n = 0  # samples seen
         self._last: MheEvent | None = None
         self._strides: list[float] = []  # recent stride times, s
@@ -212,9 +212,9 @@ class OnlineMheDetector:
     def step(self, t: float, angle_deg: float) -> MheEvent | None:
         """Take one sample (time ``t``, s; thigh angle, deg); return the MHE it confirms."""
         x = float(angle_deg)
-        if self._zi is None:
-            self._zi = self._zi0 * x
-            self._filter.set_state(self._zi)
+        if not self._primed:
+            self._filter.set_state(self._zi0 * x)
+            self._primed = True
         y = self._filter.step(x)
         i = self._n
         self._n += 1
