@@ -23,7 +23,6 @@ signs of :mod:`exosim.conventions`); contact forces N, world frame, acting on th
 
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass
 
@@ -42,6 +41,7 @@ REG = 1e-3  # weight of the force-norm regularisation against the residual (dime
 SHARE_RAMP_S = 0.06  # a foot's load share ramps over this after contact / before toe off
 SMOOTH_S = 0.015  # sd of the Gaussian smoothing of reference velocities/accelerations, s
 FINE_DT_S = 0.0025  # grid the reference is smoothed on, s
+FF_BLOCK = 256  # reference samples per block of the feed-forward's batched work
 JOINT_RATE_MAX_RAD_S = 10.0  # faster reference joint motion is a defect (human swing knee ~8):
 # limited (zero-phase) before the inverse dynamics, so the plan stays one feasible motion
 
@@ -147,11 +147,17 @@ def distribute(
     Minimises ``|row_weight * (A beta - b)|^2 + reg * |col_weight * beta|^2`` over beta >= 0:
     the residual is heavily penalised, large forces (weighted per column) mildly.
     """
-    if A.shape[1] == 0:
+    nr, nc = A.shape
+    if nc == 0:
         return np.zeros(0), b.copy()
-    M = np.vstack([row_weight[:, None] * A, math.sqrt(reg) * np.diag(col_weight)])
-    y = np.concatenate([row_weight * b, np.zeros(A.shape[1])])
-    beta, _ = nnls(M, y, maxiter=50 * A.shape[1])
+    # [row_weight A; sqrt(reg) diag(col_weight)] and [row_weight b; 0], written in place
+    # (np.vstack / np.diag cost more than the values; the floats are the same)
+    M = np.zeros((nr + nc, nc))
+    np.multiply(row_weight[:, None], A, out=M[:nr])
+    M.reshape(-1)[nr * nc :: nc + 1] = math.sqrt(reg) * col_weight
+    y = np.zeros(nr + nc)
+    np.multiply(row_weight, b, out=y[:nr])
+    beta, _ = nnls(M, y, maxiter=50 * nc)
     return beta, b - A @ beta
 
 
@@ -282,15 +288,6 @@ class FeedForward:
     gain: np.ndarray
 
 
-def _contact_jacobians(model, data, adr: Addresses, points, bodies):
-    nv = model.nv
-    out = np.zeros((len(points), 3, nv))
-    jr = np.zeros((3, nv))
-    for k, (p, b) in enumerate(zip(points, bodies, strict=True)):
-        mujoco.mj_jac(model, data, out[k], jr, p, int(b))
-    return out
-
-
 def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarray,
                 mu: float = MU, body_height_m: float = 1.75,
                 rate_max: float = JOINT_RATE_MAX_RAD_S, states=None,
@@ -325,14 +322,6 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
     # per side: the footsteps sorted by contact time, for the latest-contact lookup per tick
     order = {s: sorted(steps[s], key=lambda f: f.t_contact) for s in cv.SIDES}
     t_on = {s: [f.t_contact for f in order[s]] for s in cv.SIDES}
-    cones: dict[tuple[float, ...], np.ndarray] = {}  # friction pyramid per surface normal
-
-    def cone(nrm: np.ndarray) -> np.ndarray:
-        key = tuple(nrm)
-        if key not in cones:
-            cones[key] = friction_pyramid(nrm, mu)
-        return cones[key]
-
     # Terrain under every foot sphere of every tick in one vectorised lookup per quantity:
     # per-tick calls cost ~0.2 ms each in Python overhead, a third of the whole pass.
     sph = np.asarray(adr.sphere_geoms)  # (2, S)
@@ -346,70 +335,122 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
     nrm_sph = route.normal_at(cx).reshape(c_xyz.shape)
     pt_all = c_xyz - r * nrm_sph  # the contact point of each sphere on its surface
     nrm_pt = route.normal_at(pt_all[..., 0].ravel()).reshape(c_xyz.shape)
-    for i in range(n):
-        d.qpos[:], d.qvel[:], d.qacc[:] = qpos[i], qvel[i], qacc[i]
-        mujoco.mj_inverse(m, d)
-        qf = d.qfrc_inverse.copy()
-        # exo cuffs carry the exo links' generalized force (their motors give none)
-        if len(adr.exo_dof):
-            Jc = []
-            for k in range(len(adr.cuff_sites)):
-                a, b = adr.cuff_sites[k]
-                ja, jb = np.zeros((3, m.nv)), np.zeros((3, m.nv))
-                mujoco.mj_jacSite(m, d, ja, None, int(a))
-                mujoco.mj_jacSite(m, d, jb, None, int(b))
-                Jc.append(ja - jb)
-            Jeq = np.vstack(Jc)  # (3K, nv): force on the link site, minus on the thigh site
-            lam = np.linalg.lstsq(Jeq[:, adr.exo_dof].T, qf[adr.exo_dof], rcond=None)[0]
-            qf = qf - Jeq.T @ lam
-        # stance contacts: spheres of planned-stance feet that touch the surface
-        qjoint[i] = qf[adr.joint_dof]
-        pts, nrms, bods, share, side_of = [], [], [], [], []
-        for k, s in enumerate(cv.SIDES):
-            if not S.contact[i, k]:
+    # one friction pyramid per distinct surface normal (a route has a handful)
+    normals, cone_of = np.unique(nrm_pt.reshape(-1, 3), axis=0, return_inverse=True)
+    cone_table = np.array([friction_pyramid(nrm, mu) for nrm in normals])  # (U, E, 3)
+    cone_of = cone_of.reshape(c_xyz.shape[:-1])  # (N, 2, S)
+    # The per-sample work keeps Python small (it runs 4 x per simulated second in the set-up):
+    # per block of samples, first MuJoCo's calls (inverse dynamics, cuff and contact
+    # Jacobians), then the exo cuffs' least squares in one batched LAPACK call, then the
+    # contact distribution; buffers are allocated once, the touching spheres found for all
+    # samples at once, and only the root rows of the contact map are built where only the
+    # residual is wanted. Every float is the one the plain per-sample code gives (tested).
+    touching = (c_xyz[..., 2] - r - ground_all < CONTACT_GAP_M) & np.asarray(S.contact, bool)[
+        ..., None
+    ]  # (N, 2, S): spheres of planned-stance feet that touch the surface
+    n_sph = sph.shape[1]
+    K = len(adr.cuff_sites)
+    exo_dof, jdof = adr.exo_dof, adr.joint_dof
+    cuffs = [(int(a), int(b)) for a, b in adr.cuff_sites]
+    ja, jb = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    B = min(n, FF_BLOCK)
+    QF = np.zeros((B, m.nv))
+    JEQ = np.zeros((B, 3 * K, m.nv))  # per cuff: force on the link site, minus on the thigh site
+    JC = np.zeros((B, 2 * n_sph, 3, m.nv))  # contact Jacobians of the touching spheres
+    feet = [int(b) for b in adr.foot_body]
+    rows = slice(rd, rd + 6) if residual_only else slice(None)  # rows of the contact map built
+    cw_scale = 9.81 * 70.0 / 8
+    shares[:] = _load_shares(ts, order, t_on) * S.contact
+    flat_touch = [np.flatnonzero(x) for x in touching.reshape(n, -1)]
+    for i0 in range(0, n, B):
+        i1 = min(n, i0 + B)
+        for i in range(i0, i1):
+            b_ = i - i0
+            d.qpos[:], d.qvel[:], d.qacc[:] = qpos[i], qvel[i], qacc[i]
+            mujoco.mj_inverse(m, d)
+            QF[b_] = d.qfrc_inverse
+            for k, (a, b) in enumerate(cuffs):
+                mujoco.mj_jacSite(m, d, ja, None, a)
+                mujoco.mj_jacSite(m, d, jb, None, b)
+                np.subtract(ja, jb, out=JEQ[b_, 3 * k : 3 * k + 3])
+            for p, c in enumerate(flat_touch[i]):
+                k, j_s = divmod(int(c), n_sph)
+                mujoco.mj_jac(m, d, JC[b_, p], None, pt_all[i, k, j_s], feet[k])
+        if K:  # exo cuffs carry the exo links' generalized force (their motors give none)
+            lam = _lstsq_stack(
+                JEQ[: i1 - i0][:, :, exo_dof].transpose(0, 2, 1), QF[: i1 - i0, exo_dof]
+            )
+        for i in range(i0, i1):
+            b_ = i - i0
+            qf = QF[b_] - JEQ[b_].T @ lam[b_] if K else QF[b_].copy()
+            qjoint[i] = qf[jdof]
+            idx = flat_touch[i]
+            b = qf[root]
+            qroot[i] = b
+            P = len(idx)
+            if not P:
+                tau[i], resid[i] = qf[jdof], b
                 continue
-            t = float(ts[i])
-            j = bisect.bisect_right(t_on[s], t) - 1  # the latest footstep in contact by t
-            f = order[s][j] if j >= 0 else None
-            w = 1.0 if f is None else load_share(t, -1.0 if f.standing else f.t_contact,
-                                                 f.t_toe_off)  # fmt: skip
-            shares[i, k] = w
-            for j_s in np.flatnonzero(c_xyz[i, k, :, 2] - r - ground_all[i, k] < CONTACT_GAP_M):
-                pts.append(pt_all[i, k, j_s])
-                nrms.append(nrm_pt[i, k, j_s])
-                bods.append(adr.foot_body[k])
-                share.append(max(w, 0.02))
-                side_of.append(k)
-        b = qf[root]
-        qroot[i] = b
-        if pts:
-            J = _contact_jacobians(m, d, adr, pts, bods)  # (P, 3, nv)
-            E = [cone(nrm) for nrm in nrms]
+            side_of = idx // n_sph
+            share = np.maximum(shares[i, side_of], 0.02)
+            cone_ix = cone_of[i].reshape(-1)[idx]
+            J = JC[b_, :P]  # (P, 3, nv)
+            E = cone_table[cone_ix]  # (P, E, 3)
             # column c: generalized force of edge e of point p
-            cols = np.concatenate([J[p].T @ E[p].T for p in range(len(pts))], axis=1)  # (nv, PE)
-            cw = np.repeat(1.0 / np.array(share), N_EDGES) / (9.81 * 70.0 / 8)
-            beta, res = distribute(cols[root], b, cw, row_w)
+            cols = np.matmul(J[:, :, rows].transpose(0, 2, 1), E.transpose(0, 2, 1))
+            cols = cols.transpose(1, 0, 2).reshape(cols.shape[1], P * N_EDGES)
+            cw = np.repeat(1.0 / share, N_EDGES) / cw_scale
+            beta, res = distribute(cols if residual_only else cols[root], b, cw, row_w)
+            resid[i] = res
             if residual_only:  # the dynamic filter's passes need only the residual
-                resid[i] = res
                 continue
-            fk = beta.reshape(len(pts), N_EDGES)
-            forces = np.einsum("pe,pej->pj", fk, np.array(E))
-            for p, k in enumerate(side_of):
+            fk = beta.reshape(P, N_EDGES)
+            forces = np.einsum("pe,pej->pj", fk, E)
+            for p, k in enumerate(side_of.tolist()):
                 grf[i, k] += forces[p]
                 ncon[i, k] += 1
-            qj = qf[adr.joint_dof] - (cols[adr.joint_dof] @ beta)
+            tau[i] = qf[jdof] - (cols[jdof] @ beta)
             # balance feedback map: extra root force W supplied by min-norm contact forces
-            Jr = np.concatenate([J[p][:, root] for p in range(len(pts))], axis=0)  # (3P, 6)
-            Jj = np.concatenate([J[p][:, adr.joint_dof] for p in range(len(pts))], axis=0)
-            wts = np.repeat(np.array(share), 3)
+            Jr = np.concatenate([J[p][:, root] for p in range(P)], axis=0)  # (3P, 6)
+            Jj = np.concatenate([J[p][:, jdof] for p in range(P)], axis=0)
+            wts = np.repeat(share, 3)
             # f = W_s Jr (Jr^T W_s Jr)^-1 W ; tau change = -Jj^T f
             Ms = Jr.T @ (wts[:, None] * Jr) + 1e-6 * np.eye(6)
             gain[i] = -Jj.T @ ((wts[:, None] * Jr) @ np.linalg.inv(Ms))
-        else:
-            res = b
-            qj = qf[adr.joint_dof]
-        tau[i], resid[i] = qj, res
     return FeedForward(ts.copy(), tau, grf, resid, qroot, qjoint, ncon, shares, gain)
+
+
+def _load_shares(ts: np.ndarray, order: dict, t_on: dict) -> np.ndarray:
+    """(N, 2) :func:`load_share` of each side's latest footstep in contact at each time
+    ``ts`` (1 before the first), elementwise in numpy (the same floats as the scalar one)."""
+    out = np.ones((len(ts), 2))
+    for k, s in enumerate(cv.SIDES):
+        if not order[s]:
+            continue
+        j = np.searchsorted(np.asarray(t_on[s]), ts, side="right") - 1
+        jj = np.maximum(j, 0)
+        on = np.array([-1.0 if f.standing else f.t_contact for f in order[s]])[jj]
+        off = np.array([f.t_toe_off for f in order[s]])[jj]
+        u = np.clip((ts - on) / SHARE_RAMP_S, 0.0, 1.0)
+        fin = np.isfinite(off)
+        v = np.where(fin, np.clip((np.where(fin, off, 0.0) - ts) / SHARE_RAMP_S, 0.0, 1.0), 1.0)
+        w = np.maximum(u * u * (3 - 2 * u) * (v * v * (3 - 2 * v)), 0.0)
+        out[:, k] = np.where(j >= 0, w, 1.0)
+    return out
+
+
+def _lstsq_stack(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Minimum-norm least-squares solutions x[i] of a[i] x = b[i] for a stack (N, M, K), (N, M):
+    ``np.linalg.lstsq(a[i], b[i], rcond=None)[0]`` for every i, in one call of numpy's own
+    LAPACK gufunc (``np.linalg.lstsq`` takes one matrix at a time, and its Python wrapper
+    costs more than the 4 x 6 solve)."""
+    from numpy.linalg import _umath_linalg
+
+    m_, k_ = a.shape[-2:]
+    rcond = np.finfo(np.float64).eps * max(m_, k_)
+    with np.errstate(invalid="raise", over="ignore", divide="ignore", under="ignore"):
+        x = _umath_linalg.lstsq(a, b[..., None], rcond, signature="ddd->ddid")[0]
+    return x[..., 0]
 
 
 def _scratch_model(model: mujoco.MjModel) -> mujoco.MjModel:
@@ -481,18 +522,30 @@ def dynamic_filter(model, adr: Addresses, states, ff: FeedForward, dt: float, pr
             "ankle_flex", "ankle_inv")] for s in cv.SIDES]  # fmt: skip
     jp, jr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
     nj = len(adr.joint_dof)
-    corr = np.zeros((len(qpos), nj))  # joint change, rad
-    for i in range(len(qpos)):
+    n = len(qpos)
+    corr = np.zeros((n, nj))  # joint change, rad
+    # per sample and leg: A = the foot's [position; orientation] Jacobian over the leg's
+    # joints; the damped least-squares systems are solved in one batched LAPACK call
+    AtA = np.zeros((n, 2, 6, 6))
+    Atb = np.zeros((n, 2, 6))
+    A = np.zeros((6, 6))
+    b = np.zeros(6)
+    dofs = [adr.joint_dof[leg[k]] for k in range(2)]
+    eye = 1e-3 * np.eye(6)
+    for i in range(n):
         d.qpos[:] = qpos[i]
         mujoco.mj_kinematics(model, d)
         mujoco.mj_comPos(model, d)
+        np.negative(shift[i], out=b[:3])
         for k in range(2):
-            dofs = adr.joint_dof[leg[k]]
             mujoco.mj_jacBody(model, d, jp, jr, int(adr.foot_body[k]))
-            A = np.vstack([jp[:, dofs], jr[:, dofs]])
-            b = np.concatenate([-shift[i], np.zeros(3)])
-            corr[i, leg[k]] = np.linalg.solve(A.T @ A + 1e-3 * np.eye(6), A.T @ b)
-        qpos[i, r : r + 3] += shift[i]
+            A[:3], A[3:] = jp[:, dofs[k]], jr[:, dofs[k]]
+            AtA[i, k] = A.T @ A + eye
+            Atb[i, k] = A.T @ b
+    sol = np.linalg.solve(AtA, Atb[..., None])[..., 0]
+    for k in range(2):
+        corr[:, leg[k]] = sol[:, k]
+    qpos[:, r : r + 3] += shift
     corr = gaussian_filter1d(corr, SMOOTH_S / dt, axis=0, mode="nearest")
     qpos[:, adr.joint_qpos] += corr
     for x, y in ((shift, (rd, rd + 3)), (corr, None)):

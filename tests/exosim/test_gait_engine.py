@@ -91,6 +91,56 @@ def test_load_share_ramps_in_and_out():
     assert dyn.load_share(5.0, 0.0, math.inf) == 1.0
 
 
+def test_vectorised_load_shares_equal_the_scalar_one():
+    @dataclasses.dataclass
+    class Step:
+        t_contact: float
+        t_toe_off: float
+        standing: bool = False
+
+    left = [Step(0.0, 0.7, standing=True), Step(1.1, 1.8), Step(2.2, math.inf)]
+    right = [Step(0.55, 1.35), Step(1.65, 2.4)]
+    order = {"left": left, "right": right}
+    t_on = {s: [f.t_contact for f in fs] for s, fs in order.items()}
+    ts = np.arange(-0.2, 3.0, 0.0037)
+    got = dyn._load_shares(ts, order, t_on)
+    for k, s in enumerate(cv.SIDES):
+        for i, t in enumerate(ts):
+            j = [n for n, x in enumerate(t_on[s]) if x <= t]
+            f = order[s][j[-1]] if j else None
+            want = (
+                1.0
+                if f is None
+                else dyn.load_share(float(t), -1.0 if f.standing else f.t_contact, f.t_toe_off)
+            )
+            assert got[i, k] == want  # the same floats, not just close
+
+
+def test_stacked_least_squares_equal_numpy_lstsq_matrix_by_matrix():
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(40, 4, 6))
+    a[7, :, 3:] = 0.0  # rank deficient: minimum-norm solution
+    b = rng.normal(size=(40, 4))
+    x = dyn._lstsq_stack(a, b)
+    for i in range(len(a)):
+        assert np.array_equal(x[i], np.linalg.lstsq(a[i], b[i], rcond=None)[0])
+
+
+def test_distribute_builds_the_stacked_system_exactly():
+    from scipy.optimize import nnls
+
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        nc = int(rng.integers(1, 30))
+        A, b = rng.normal(size=(6, nc)), 300 * rng.normal(size=6)
+        cw, rw = rng.uniform(0.1, 3.0, nc), rng.uniform(0.5, 2.0, 6)
+        M = np.vstack([rw[:, None] * A, math.sqrt(dyn.REG) * np.diag(cw)])
+        y = np.concatenate([rw * b, np.zeros(nc)])
+        want = nnls(M, y, maxiter=50 * nc)[0]
+        beta, res = dyn.distribute(A, b, cw, rw)
+        assert np.array_equal(beta, want) and np.array_equal(res, b - A @ want)
+
+
 def test_debounce_ignores_chatter_and_keeps_event_times():
     t = np.arange(0, 1, 0.01)
     raw = (t > 0.2) & (t < 0.7)
