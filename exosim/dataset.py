@@ -254,9 +254,9 @@ def simulate_unit(config: DatasetConfig, unit: Unit):
     (the first ones by end time, both sides together)."""
     from exosim.config import SensorConfig
     from exosim.scenario import Scenario
-    from exosim.strides import OnlineMheDetector, segment_offline
-    from exosim.strides.mhe import MheConfig, find_minima
-    from exosim.strides.samples import StrideRecorder, assemble_samples, route_label_fn
+    from exosim.strides import OnlineMheDetector
+    from exosim.strides.mhe import MheConfig
+    from exosim.strides.samples import StrideRecorder
     from exosim.world import World
 
     seeds = unit_seeds(config.seed, unit)
@@ -270,7 +270,9 @@ def simulate_unit(config: DatasetConfig, unit: Unit):
         sensors=SensorConfig(rgb=config.rgb),
     )
     driver = make_driver(config.driver, np.random.default_rng(seeds["driver"]))
-    world = World(scenario, driver=driver)
+    # the camera renders only the frames kept (the key frames, about 1 in 8): the rest are
+    # never looked at, and the ones kept come out pixel for pixel as rendered live
+    world = World(scenario, driver=driver, defer_depth=True)
     mhe = MheConfig(rate_hz=scenario.sensors.imu_rate_hz)
     try:
         obs = world.reset(seed=seeds["world"])
@@ -292,8 +294,21 @@ def simulate_unit(config: DatasetConfig, unit: Unit):
             found = sum(max(0, len(d.events) - 2) for d in counters.values())
             if unit.quota is not None and found >= unit.quota + 4:
                 break
+        samples = _unit_samples(config, unit, route, driver, rec, mhe)
+        rec.resolve(k for s in samples for k in (s.frame_prev, s.frame_next))
     finally:
         world.close()
+    return samples, rec
+
+
+def _unit_samples(config: DatasetConfig, unit: Unit, route, driver, rec, mhe) -> list:
+    """The unit's samples from its recording: MHEs by ``config.segmentation``, cut by
+    :func:`assemble_samples`, the strides into a fall dropped, truncated to the quota (the
+    first ones by end time, both sides together)."""
+    from exosim.strides import OnlineMheDetector, segment_offline
+    from exosim.strides.mhe import find_minima
+    from exosim.strides.samples import assemble_samples, route_label_fn
+
     streams = rec.streams()
     events = {}
     for side in SIDES:
@@ -321,7 +336,7 @@ def simulate_unit(config: DatasetConfig, unit: Unit):
         keep = sorted(samples, key=lambda s: (s.t_end, s.side))[: unit.quota]
         kept = {id(s) for s in keep}
         samples = [s for s in samples if id(s) in kept]
-    return samples, rec
+    return samples
 
 
 def write_unit(root: Path, unit: Unit, samples, rec) -> dict[str, int]:

@@ -236,6 +236,7 @@ class World:
     scenario: Scenario
     timing: Timing = field(default_factory=Timing)
     driver: HumanDriver | None = None
+    defer_depth: bool = False  # the camera delivers PendingFrames (see DepthCamera.deferred)
 
     def __post_init__(self) -> None:
         actuation = driver_actuation(self.driver, self.scenario.subject)
@@ -246,7 +247,9 @@ class World:
         self.lengths = segment_lengths(self.scenario.subject)
         cfg: SensorConfig = self.scenario.sensors
         self.imus = world_imus(cfg, {k: qualified(v) for k, v in cv.IMU_SITES.items()})
-        self.camera = DepthCamera("chest", qualified(cv.CHEST_CAMERA), cfg)
+        self.camera = DepthCamera(
+            "chest", qualified(cv.CHEST_CAMERA), cfg, deferred=self.defer_depth
+        )
         for s in (*self.imus, self.camera):
             s.check_tick(self.timing.control_dt_s)
         delay = self.exo_config.command_delay_s if self.exo_config else 0.0

@@ -157,6 +157,31 @@ class DepthFrame:
         return np.round(self.depth_m.astype(np.float64) * 1000.0).astype(np.uint16)
 
 
+# What mjv_updateScene reads of an MjData for this camera's scene (geoms, bodies, the camera,
+# the lights): a snapshot of these renders exactly the frame the live data would have.
+_SCENE_FIELDS = ("geom_xpos", "geom_xmat", "xpos", "xmat", "xquat", "cam_xpos", "cam_xmat",
+                 "light_xpos", "light_xdir")  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class PendingFrame:
+    """A frame measured at ``t`` but not yet rendered (:class:`DepthCamera` with
+    ``deferred=True``): the scene state and the noise generator's state of that instant.
+    :meth:`resolve` renders it (while its camera is open) into the :class:`DepthFrame` the
+    camera would have delivered then, pixel for pixel."""
+
+    t: float
+    camera: DepthCamera
+    scene: dict
+    rng_state: dict | None
+
+    def resolve(self) -> DepthFrame:
+        return self.camera._resolve(self)
+
+    def to_mm_uint16(self) -> np.ndarray:
+        return self.resolve().to_mm_uint16()
+
+
 class DepthCamera(Sensor):
     """A depth (and optional RGB) camera at a MuJoCo camera, sampled at ``config.camera_rate_hz``.
 
@@ -165,6 +190,10 @@ class DepthCamera(Sensor):
     default, 1% of the model extent, would cut the floor near the feet on a large terrain)
     and raises ``zfar`` to beyond ``max_depth_m``. The 15 Hz period is no whole number of
     500 Hz ticks: frames land on the first tick at or after each k / 15 s (``jitter_ok``).
+
+    ``deferred``: deliver :class:`PendingFrame` s instead, rendered only when resolved - for
+    a consumer that keeps a few frames of many (the dataset export keeps the key frames:
+    1 in 8). The noise generator advances exactly as if every frame had been rendered.
     """
 
     jitter_ok = True
@@ -178,6 +207,7 @@ class DepthCamera(Sensor):
         *,
         max_depth_m: float = MAX_DEPTH_M,
         near_m: float = 0.1,
+        deferred: bool = False,
     ):
         super().__init__(name, config.camera_rate_hz, config.camera_delay_s)
         if not config.camera_size > 0:
@@ -193,6 +223,7 @@ class DepthCamera(Sensor):
         self.hidden_groups = tuple(hidden_groups)
         self.max_depth_m = float(max_depth_m)
         self.near_m = float(near_m)
+        self.deferred = bool(deferred)
         self._renderer: mujoco.Renderer | None = None
         self._renderer_model: mujoco.MjModel | None = None
         self.option = mujoco.MjvOption()
@@ -262,11 +293,36 @@ class DepthCamera(Sensor):
         r.enable_depth_rendering()
         return img
 
-    def _measure(self, model, data, t: float) -> DepthFrame:
+    def _measure(self, model, data, t: float) -> DepthFrame | PendingFrame:
+        if self.deferred:
+            scene = {f: getattr(data, f).copy() for f in _SCENE_FIELDS}
+            state = None
+            if self.config.depth_noise_frac > 0:  # draw (and drop) this frame's noise now
+                state = self._rng.bit_generator.state
+                self._rng.standard_normal(out=self._noise_buf, dtype=np.float32)
+            return PendingFrame(float(t), self, scene, state)
+        return self._finish(model, data, t, self._rng)
+
+    def _resolve(self, frame: PendingFrame) -> DepthFrame:
+        if self._renderer is None:
+            raise RuntimeError("a pending depth frame is resolved while its camera is open")
+        model = self._renderer_model
+        if getattr(self, "_scratch", None) is None or self._scratch_model is not model:
+            self._scratch, self._scratch_model = mujoco.MjData(model), model
+        d = self._scratch
+        for f, v in frame.scene.items():
+            getattr(d, f)[:] = v
+        rng = None
+        if frame.rng_state is not None:
+            rng = np.random.Generator(type(self._rng.bit_generator)())
+            rng.bit_generator.state = frame.rng_state
+        return self._finish(model, d, frame.t, rng)
+
+    def _finish(self, model, data, t: float, rng) -> DepthFrame:
         depth = self.render_depth(model, data)
         frac = self.config.depth_noise_frac
         if frac > 0:
-            noise = self._rng.standard_normal(out=self._noise_buf, dtype=np.float32)
+            noise = rng.standard_normal(out=self._noise_buf, dtype=np.float32)
             noise *= np.float32(frac)
             noise += np.float32(1.0)
             depth *= noise

@@ -233,16 +233,19 @@ class StrideRecorder:
     """Collects what a run needs for its samples, tick by tick, in memory.
 
     ``add(obs, pelvis_x)`` per control tick (``pelvis_x``: m, world x of the pelvis);
-    depth frames are kept as uint16 mm (and RGB if the camera delivers it).
+    depth frames are kept as uint16 mm (and RGB if the camera delivers it), or, from a
+    deferred camera (:class:`exosim.sensors.camera.PendingFrame`), as pending frames until
+    :meth:`resolve` renders the ones asked for (while the camera is open).
     """
 
     def __init__(self) -> None:
         self.imu: list[ImuSample] = []
         self.frame_t: list[float] = []
-        self.depth_mm: list[np.ndarray] = []
+        self.depth_mm: list[np.ndarray | None] = []
         self.rgb: list[np.ndarray | None] = []
         self.tick_t: list[float] = []
         self.pelvis_x: list[float] = []
+        self._pending: dict[int, object] = {}
 
     def add(self, obs, pelvis_x: float) -> None:
         self.imu.extend(obs.imu)
@@ -251,10 +254,26 @@ class StrideRecorder:
         self.tick_t.append(float(obs.t))
         self.pelvis_x.append(float(pelvis_x))
 
-    def _add_frame(self, f: DepthFrame) -> None:
+    def _add_frame(self, f) -> None:
         self.frame_t.append(float(f.t))
+        if not isinstance(f, DepthFrame):  # a pending frame: rendered on resolve
+            self._pending[len(self.depth_mm)] = f
+            self.depth_mm.append(None)
+            self.rgb.append(None)
+            return
         self.depth_mm.append(f.to_mm_uint16())
         self.rgb.append(None if f.rgb is None else np.asarray(f.rgb, np.uint8))
+
+    def resolve(self, keys) -> None:
+        """Render the pending frames of indices ``keys`` (the others stay unrendered)."""
+        for k in sorted(set(keys)):
+            f = self._pending.pop(k, None)
+            if f is not None:
+                self._add_resolved(k, f.resolve())
+
+    def _add_resolved(self, k: int, f: DepthFrame) -> None:
+        self.depth_mm[k] = f.to_mm_uint16()
+        self.rgb[k] = None if f.rgb is None else np.asarray(f.rgb, np.uint8)
 
     def streams(self) -> ImuStreams:
         return ImuStreams.from_samples(self.imu)
