@@ -175,8 +175,11 @@ def rate_limit(x: np.ndarray, dt: float, rate: float) -> np.ndarray:
 
     def one_pass(a):
         out = a.copy()
-        for i in range(1, len(a)):
-            out[i] = np.clip(a[i], out[i - 1] - step, out[i - 1] + step)
+        prev = out[0]
+        for row in out[1:]:  # clip to [prev - step, prev + step], in place (np.clip's
+            np.maximum(row, prev - step, out=row)  # Python wrapper costs more per row)
+            np.minimum(row, prev + step, out=row)
+            prev = row
         return out
 
     return 0.5 * (one_pass(x) + one_pass(x[::-1])[::-1])
@@ -336,7 +339,10 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
     pt_all = c_xyz - r * nrm_sph  # the contact point of each sphere on its surface
     nrm_pt = route.normal_at(pt_all[..., 0].ravel()).reshape(c_xyz.shape)
     # one friction pyramid per distinct surface normal (a route has a handful)
-    normals, cone_of = np.unique(nrm_pt.reshape(-1, 3), axis=0, return_inverse=True)
+    flat = np.ascontiguousarray(nrm_pt.reshape(-1, 3))
+    _, first, cone_of = np.unique(flat.view(np.dtype((np.void, 24))).ravel(),
+                                  return_index=True, return_inverse=True)  # fmt: skip
+    normals = flat[first]  # (byte-wise unique rows: one sort, not np.unique's lexsort)
     cone_table = np.array([friction_pyramid(nrm, mu) for nrm in normals])  # (U, E, 3)
     cone_of = cone_of.reshape(c_xyz.shape[:-1])  # (N, 2, S)
     # The per-sample work keeps Python small (it runs 4 x per simulated second in the set-up):

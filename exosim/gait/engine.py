@@ -441,9 +441,9 @@ class GaitEngine:
         if u <= cfg.placement_freeze:
             side = 1.0 if k == 0 else -1.0  # + y is outward for the left leg
             lim_x = cfg.placement_stairs_m if labels[j] in STAIRS else cfg.placement_max_m[0]
-            tx = float(np.clip(cfg.placement_gain * cp[0], -lim_x, lim_x))
-            out = float(np.clip(side * cfg.placement_gain * cp[1], -cfg.placement_inward_m,
-                                cfg.placement_max_m[1]))  # fmt: skip
+            tx = min(max(float(cfg.placement_gain * cp[0]), -lim_x), lim_x)
+            out = min(max(float(side * cfg.placement_gain * cp[1]), -cfg.placement_inward_m),
+                      cfg.placement_max_m[1])  # fmt: skip
             self._target[k] = (tx, side * out, 0.0)
         s = _smooth(u / cfg.placement_freeze)
         shift = (1 - s) * self._from[k] + s * self._target[k]

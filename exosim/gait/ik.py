@@ -21,7 +21,7 @@ KNEE_MAX_RAD = math.radians(170.0)
 
 def smoothstep(u):
     """Quintic 0 -> 1 on [0, 1] with zero first and second derivatives at both ends."""
-    u = np.clip(u, 0.0, 1.0)
+    u = np.minimum(np.maximum(u, 0.0), 1.0)  # np.clip, without its per-call wrapper
     return u**3 * (10 - 15 * u + 6 * u**2)
 
 

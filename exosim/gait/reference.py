@@ -391,7 +391,7 @@ def _lift_envelope(u: np.ndarray, deficit: np.ndarray, width: float = 0.2,
     it fades out over the last ``land`` of the swing."""
     lift = np.zeros_like(u)
     for uj, dj in zip(u[deficit > 0], deficit[deficit > 0], strict=True):
-        k = np.clip(1 - np.abs(u - uj) / width, 0, 1)
+        k = np.minimum(np.maximum(1 - np.abs(u - uj) / width, 0.0), 1.0)
         lift = np.maximum(lift, dj * smoothstep(k) * 1.0)
     lift = gaussian_filter1d(lift, 2.0, mode="nearest") if len(u) > 5 else lift
     window = smoothstep(u / 0.12) * smoothstep((1 - u) / land)

@@ -204,8 +204,8 @@ class Route:
         right = np.searchsorted(c["x0"], x, side="right") - 1  # last piece with x0 <= x
         left = np.searchsorted(c["x1"], x, side="left")  # first piece with x1 >= x
         off = (right < 0) | (left >= n)
-        right_c = np.clip(right, 0, n - 1)
-        left_c = np.clip(left, 0, n - 1)
+        right_c = np.minimum(np.maximum(right, 0), n - 1)  # np.clip without its wrapper
+        left_c = np.minimum(np.maximum(left, 0), n - 1)
         z_r = c["z0"][right_c] + c["slope"][right_c] * (x - c["x0"][right_c])
         z_l = c["z0"][left_c] + c["slope"][left_c] * (x - c["x0"][left_c])
         surface = np.where(z_l > z_r, left_c, right_c)
