@@ -175,8 +175,9 @@ def rate_limit(x: np.ndarray, dt: float, rate: float) -> np.ndarray:
 
     def one_pass(a):
         out = a.copy()
-        prev = out[0]
-        for row in out[1:]:  # clip to [prev - step, prev + step], in place (np.clip's
+        rows = out.reshape(len(out), -1)  # a view: 1-D signals as one column
+        prev = rows[0]
+        for row in rows[1:]:  # clip to [prev - step, prev + step], in place (np.clip's
             np.maximum(row, prev - step, out=row)  # Python wrapper costs more per row)
             np.minimum(row, prev + step, out=row)
             prev = row

@@ -16,6 +16,7 @@ from exosim.config import SensorConfig
 from exosim.sensors.camera import (
     DepthCamera,
     DepthFrame,
+    PendingFrame,
     configure_camera_intrinsics,
     forward_camera_xyaxes,
 )
@@ -203,3 +204,37 @@ def test_to_mm_uint16():
     mm = f.to_mm_uint16()
     assert mm.dtype == np.uint16
     np.testing.assert_array_equal(mm, [[0, 1250], [2000, 5000]])
+
+
+def test_a_deferred_frame_renders_later_exactly_what_the_live_camera_saw():
+    def sliding_box(root):
+        body = root.worldbody.add("body", name="cart", pos=[2, 0, 0.2])
+        body.add("joint", name="slide", type="slide", axis=[0, 1, 0])
+        body.add("geom", type="box", size=[0.2, 0.2, 0.2], rgba=[1, 0, 0, 1])
+
+    cfg = SensorConfig(depth_noise_frac=0.01, rgb=True)
+    runs = {}
+    for deferred in (False, True):
+        model, data, _ = world(sliding_box, config=cfg)
+        cam = DepthCamera("depth", "chest", cfg, deferred=deferred)
+        cam.reset(model, data, np.random.default_rng(4))
+        frames = []
+        for i in range(1, 121):  # the box slides across the view for 0.6 s
+            data.qpos[0] = -1.0 + i * 0.02
+            mujoco.mj_kinematics(model, data)
+            frames += cam.poll(model, data, i * 0.005)
+        if deferred:
+            assert all(isinstance(f, PendingFrame) for f in frames)
+            frames = [f.resolve() for f in reversed(frames)][::-1]  # any order, any time
+            cam.close()
+            with pytest.raises(RuntimeError, match="camera is open"):
+                cam._resolve(PendingFrame(0.0, cam, {}, None))
+        runs[deferred] = frames
+    live, later = runs[False], runs[True]
+    assert len(live) == len(later) == 9  # 0.6 s at 15 Hz
+    # the box moved between frames: the frames differ from each other, not from their twins
+    assert not np.array_equal(live[0].depth_m, live[-1].depth_m)
+    for a, b in zip(live, later, strict=True):
+        assert a.t == b.t
+        np.testing.assert_array_equal(a.depth_m, b.depth_m)
+        np.testing.assert_array_equal(a.rgb, b.rgb)
