@@ -172,6 +172,7 @@ class PendingFrame:
 
     t: float
     camera: DepthCamera
+    model: mujoco.MjModel
     scene: dict
     rng_state: dict | None
 
@@ -224,6 +225,8 @@ class DepthCamera(Sensor):
         self.max_depth_m = float(max_depth_m)
         self.near_m = float(near_m)
         self.deferred = bool(deferred)
+        self._scratch: mujoco.MjData | None = None  # where pending frames are restored
+        self._scratch_model: mujoco.MjModel | None = None
         self._renderer: mujoco.Renderer | None = None
         self._renderer_model: mujoco.MjModel | None = None
         self.option = mujoco.MjvOption()
@@ -300,14 +303,17 @@ class DepthCamera(Sensor):
             if self.config.depth_noise_frac > 0:  # draw (and drop) this frame's noise now
                 state = self._rng.bit_generator.state
                 self._rng.standard_normal(out=self._noise_buf, dtype=np.float32)
-            return PendingFrame(float(t), self, scene, state)
+            return PendingFrame(float(t), self, model, scene, state)
         return self._finish(model, data, t, self._rng)
 
     def _resolve(self, frame: PendingFrame) -> DepthFrame:
-        if self._renderer is None:
-            raise RuntimeError("a pending depth frame is resolved while its camera is open")
+        if self._renderer is None or frame.model is not self._renderer_model:
+            raise RuntimeError(
+                f"the depth frame of t = {frame.t:.3f} s can be rendered only while its camera "
+                "is open on the model it was measured in (resolve before World.close())"
+            )
         model = self._renderer_model
-        if getattr(self, "_scratch", None) is None or self._scratch_model is not model:
+        if self._scratch is None or self._scratch_model is not model:
             self._scratch, self._scratch_model = mujoco.MjData(model), model
         d = self._scratch
         for f, v in frame.scene.items():

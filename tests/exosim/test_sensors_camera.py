@@ -225,10 +225,11 @@ def test_a_deferred_frame_renders_later_exactly_what_the_live_camera_saw():
             frames += cam.poll(model, data, i * 0.005)
         if deferred:
             assert all(isinstance(f, PendingFrame) for f in frames)
-            frames = [f.resolve() for f in reversed(frames)][::-1]  # any order, any time
+            pending = frames
+            frames = [f.resolve() for f in reversed(pending)][::-1]  # any order, any time
             cam.close()
-            with pytest.raises(RuntimeError, match="camera is open"):
-                cam._resolve(PendingFrame(0.0, cam, {}, None))
+            with pytest.raises(RuntimeError, match="while its camera is open"):
+                pending[0].resolve()
         runs[deferred] = frames
     live, later = runs[False], runs[True]
     assert len(live) == len(later) == 9  # 0.6 s at 15 Hz
