@@ -31,6 +31,7 @@ from exosim.gait.dynamics import N_EDGES, distribute, friction_pyramid
 
 import mujoco
 import numpy as np
+from numpy.linalg import _umath_linalg
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,7 +168,14 @@ def leg_offset(
     A[3:] = jr[:, leg_dofs]
     b = np.zeros(6)
     b[:3] = delta_world
-    return np.linalg.solve(A.T @ A + damping * _eye(n), A.T @ b)
+    return _solve(A.T @ A + damping * _eye(n), A.T @ b)
+
+
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(a, b)`` for one square ``a`` and vector ``b``: numpy's own LAPACK
+    gufunc without the wrapper's type dispatch (which cost more than the 6 x 6 solve, twice
+    per control tick). ``a`` here is damped, so never singular."""
+    return _umath_linalg.solve1(a, b, signature="dd->d")
 
 
 @functools.cache

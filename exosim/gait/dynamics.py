@@ -34,6 +34,11 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 from scipy.optimize import nnls
 
+try:  # the solver behind scipy.optimize.nnls (see _nnls); the public one if it moved
+    from scipy.optimize._slsqplib import nnls as _NNLS
+except ImportError:  # pragma: no cover
+    _NNLS = None
+
 MU = 0.8  # friction coefficient used for planning (the model's is 1.0: margin against slip)
 N_EDGES = 4  # edges of the linearised friction cone
 CONTACT_GAP_M = 0.006  # a planned sphere counts as touching within this gap
@@ -157,8 +162,23 @@ def distribute(
     M.reshape(-1)[nr * nc :: nc + 1] = math.sqrt(reg) * col_weight
     y = np.zeros(nr + nc)
     np.multiply(row_weight, b, out=y[:nr])
-    beta, _ = nnls(M, y, maxiter=50 * nc)
+    beta = _nnls(M, y, 50 * nc)
     return beta, b - A @ beta
+
+
+def _nnls(M: np.ndarray, y: np.ndarray, maxiter: int) -> np.ndarray:
+    """``scipy.optimize.nnls(M, y, maxiter=maxiter)[0]``, calling scipy's solver directly:
+    ``M`` and ``y`` are built here (float64, C order), so of the wrapper's work only the
+    finiteness check is kept (the wrapper cost a third as much as the solve; it runs for
+    every reference sample four times, and every control tick)."""
+    if _NNLS is None:
+        return nnls(M, y, maxiter=maxiter)[0]
+    if not (np.isfinite(M).all() and np.isfinite(y).all()):
+        raise ValueError("nnls: the contact system holds infs or NaNs")
+    x, _, info = _NNLS(M, y, maxiter)
+    if info == 3:
+        raise RuntimeError("nnls: maximum number of iterations reached")
+    return x
 
 
 def rate_limit(x: np.ndarray, dt: float, rate: float) -> np.ndarray:

@@ -126,6 +126,14 @@ def test_stacked_least_squares_equal_numpy_lstsq_matrix_by_matrix():
         assert np.array_equal(x[i], np.linalg.lstsq(a[i], b[i], rcond=None)[0])
 
 
+def test_small_solve_equals_numpy_solve():
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        A = rng.normal(size=(6, 6))
+        a, b = A.T @ A + 1e-3 * np.eye(6), rng.normal(size=6)
+        assert np.array_equal(bal._solve(a, b), np.linalg.solve(a, b))
+
+
 def test_distribute_builds_the_stacked_system_exactly():
     from scipy.optimize import nnls
 
