@@ -20,7 +20,8 @@ confirmed at the first sample where all hold:
 - extension: the candidate is at most ``max_angle_deg`` (the thigh from vertical; an MHE
   is at most ~+10 deg even in stair descent, ``shared/reference/gait.md``). Without it a
   wiggle in a large swing (the first step from standing reaches ~45 deg of flexion and
-  dips ~1 deg on the way down) passes prominence and rise and is taken for an MHE;
+  dips ~1 deg on the way down; a stair-descent swing dips 1-2 deg at +18..+23 just before
+  the foot lands) passes prominence and rise and is taken for an MHE;
 - depth: the candidate lies in the lower ``max_height_frac`` of the range from the recent
   low (the lowest filtered angle of the last ``depth_window_s``, which holds the previous
   stride's trough) to the peak: a wiggle just after the swing's peak flexion (late swing)
@@ -81,7 +82,11 @@ class MheConfig:
     confirm_s: float = 0.02  # a minimum that held this long (and rose rise_deg) is confirmed
     min_stride_s: float = 0.5  # no two MHEs of one leg closer than this (cadence < 120/min)
     refractory_frac: float = 0.6  # nor closer than this fraction of the recent stride time
-    max_angle_deg: float = 25.0  # no MHE above this thigh angle (flexed), deg
+    # no MHE above this thigh angle (flexed), deg: above every stance minimum (gait.md: at
+    # most +10 in stair descent; the physics walks of route.yaml: at most +10.6) and below the
+    # late-swing dips at heel strike (+18..+23). 25 took those dips on stair descent: on
+    # route.yaml S01, S03, S07 recall 0.884 -> 0.947 and precision 0.870 -> 0.934 at 15
+    max_angle_deg: float = 15.0
     max_height_frac: float = 0.6  # no MHE above this fraction from the recent low to the peak
     depth_window_s: float = 2.0  # the recent low: the lowest filtered angle this long back
 

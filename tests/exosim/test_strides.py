@@ -415,11 +415,14 @@ def test_an_mhe_high_in_the_range_from_the_last_mhe_to_the_peak_is_rejected():
     knots_t = [0.0, 0.5, 1.0, 1.5, 2.0, 2.1, 2.15, 2.6, 3.1, 3.99]
     knots_y = [20.0, 20.0, -12.0, 32.0, 26.0, 23.0, 24.0, -12.0, 30.0, 30.0]
     y = np.interp(t, knots_t, knots_y)
-    events = detect_online(t, y)
-    assert [round(e.t, 1) for e in events] == [1.0, 2.6]
-    # with the depth check off the dip is taken, and its refractory window then hides the
-    # true MHE 0.5 s later (the check is what rejects the dip)
-    loose = detect_online(t, y, MheConfig(max_height_frac=1.0))
+    # the angle limit (15 deg) alone rejects a dip at 23 deg; with it out of the way (25 deg)
+    # the depth check must
+    for cfg in (MheConfig(), MheConfig(max_angle_deg=25.0)):
+        events = detect_online(t, y, cfg)
+        assert [round(e.t, 1) for e in events] == [1.0, 2.6]
+    # with both off the dip is taken, and its refractory window then hides the true MHE
+    # 0.5 s later (the checks are what reject the dip)
+    loose = detect_online(t, y, MheConfig(max_height_frac=1.0, max_angle_deg=25.0))
     assert [round(e.t, 1) for e in loose] == [1.0, 2.1]
 
 
@@ -434,9 +437,29 @@ def test_a_dip_once_taken_for_an_mhe_does_not_lock_the_detector_onto_later_dips(
     y = 7.5 - 22.5 * np.cos(2 * np.pi * t / T)
     for k in range(1, 10):
         y = y - 6.0 * np.exp(-(((t - (k * T - 0.45)) / 0.04) ** 2))
-    events = [e.t for e in detect_online(t, y)]
+    # the angle limit (15 deg) rejects every dip; with it at 25 deg the depth check must
+    events = [e.t for e in detect_online(t, y, MheConfig(max_angle_deg=25.0))]
     assert abs(events[0] - (T - 0.45)) < 0.05  # the dip, the first thing the detector saw
     true = np.arange(2, 9) * T
     true = true[true < t[-1] - 0.1]
     s = score_events(events[1:], true, tol_s=0.03)
     assert s.recall == 1.0 and s.precision == 1.0  # back on the true MHEs from stride 2 on
+    s = score_events([e.t for e in detect_online(t, y)], np.arange(1, 9) * T, tol_s=0.03)
+    assert s.recall == 1.0 and s.precision == 1.0  # the default: the true MHEs from the first
+
+
+def test_a_dip_just_before_a_stair_descent_landing_is_not_an_mhe():
+    # stair descent in the physics walks: the swing peaks at +45 deg, the thigh comes down
+    # fast, stops for 30 ms at +21..+23 (the foot meets the tread) and goes on down to the
+    # true MHE at +5 deg 0.15 s later; the previous MHE was +4 deg. The dip passes the
+    # prominence (22 deg below the peak), the rise (2 deg) and the depth check (0.44 of the
+    # range), but no stance minimum lies that high (gait.md: SD at most +10 deg)
+    t = np.arange(1, 250) / RATE
+    knots_t = [0.0, 0.3, 1.0, 1.3, 1.33, 1.36, 1.40, 1.48, 1.6, 2.49]
+    knots_y = [20.0, 4.0, 45.0, 23.0, 21.0, 23.0, 20.0, 5.0, 9.0, 30.0]
+    y = np.interp(t, knots_t, knots_y)
+    events = [e.t for e in detect_online(t, y)]  # (the filter lags a sample)
+    assert len(events) == 2 and np.allclose(events, [0.3, 1.48], atol=0.02)
+    # at the old 25 deg limit the dip is confirmed and the true MHE falls in its refractory
+    old = [e.t for e in detect_online(t, y, MheConfig(max_angle_deg=25.0))]
+    assert len(old) == 2 and np.allclose(old, [0.3, 1.33], atol=0.02)
