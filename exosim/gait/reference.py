@@ -492,9 +492,8 @@ def _geometric_legs(plan, route, t, g, legs, rad, contact, ankle, pitch, foot_y,
             # On stair descent these short tapers bring the sole down at 4-8 m/s in the last
             # 40 ms before contact (route.yaml S01/S07, random.yaml S01 s1, S05 s5; humans land
             # at well under 1). Tapers of 0.3 / 0.2 there (1-3.6 m/s) let 3 of the 7 known
-            # random.yaml falls walk through, but the thigh then dips just before contact and
-            # the online MHE detector confirms that dip: recall on route.yaml 0.890 -> 0.855
-            # (2026-12-22). Kept: a slower landing needs a trough-free approach as well.
+            # random.yaml falls walk through, but made 6 others fall (S01 s5, S05 s6, S07 s2,
+            # s5, s7, s8 in the first 40 of the 60 routes; 2026-12-22). Kept as they are.
             land = 0.12 if stairs else 0.30
             lift_land = 0.08 if stairs else 0.2  # the lifts fade out a little later
             margin = clear * np.clip(np.minimum(u / 0.25, (1 - u) / land), 0, 1)
