@@ -16,7 +16,9 @@ RD 101, RA 34, LW 15, SA 17); and with the true MHE allowed 0.1 s past toe off a
 (``exosim.gait.reference._MID_STANCE_RISE``): 0.86 (SD 95, RD 26, RA 14, LW 18, SA 20).
 With the thigh-led push-off on level ground and ramp descent
 (``exosim.gait.reference._thigh_led_push``) and the detector's 0.2 deg timed rise: 0.89
-(SD 88, SA 20, RA 11, LW 8, RD 1).
+(SD 88, SA 20, RA 11, LW 8, RD 1). With the detector's 15 deg angle limit (2026-12-22): 0.92
+(SD 57, SA 28, RA 11, RD 1; the reference's stair-ascent minima lie near +10..+15 deg, the
+physics' near 0); in physics 0.94.
 
 ``exosim scenario reference FILE [--subject ID] [--seed N]`` prints both checks.
 """
