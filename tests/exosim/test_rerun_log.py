@@ -377,9 +377,14 @@ def test_closed_loop_recording_holds_truth_events_forecasts_torques_and_stride_s
                     "torque/{}/exo_nm"):  # fmt: skip
             assert e[sig.format(side)].rows == n_ticks, sig
         # one point per true stride, at the stride's end MHE
-        strides = e[f"stride/{side}/tracking_rmse_deg"].times_s
+        strides = e[f"stride/{side}/duration_s"].times_s
         assert len(strides) == len(g.mhe) - 1 >= 2
         np.testing.assert_allclose(strides, g.mhe[1:], atol=1e-9)
+        # tracking wherever the controller had a forecast: all but the stride before the
+        # first forecast (a forecast needs a whole stride of IMU data, MHE to MHE, before it)
+        tracked = e[f"stride/{side}/tracking_rmse_deg"].times_s
+        assert len(tracked) >= len(g.mhe) - 2 >= 2
+        assert np.isin(np.round(tracked, 6), np.round(g.mhe[1:], 6)).all()
         assert e[f"stride/{side}/forecast_rmse_deg"].rows >= 1  # oracle forecasts arrived
     n_mhe = sum(len(run.truth[s].mhe) for s in cv.SIDES)
     n_hs = sum(len(run.truth[s].heel_strike) for s in cv.SIDES)
