@@ -333,7 +333,11 @@ def figure_rmse_box(runs: Sequence[RunData]):
             }[what]
         )
         ax.grid(axis="y", alpha=0.3)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+        else:  # e.g. runs too short for a forecast (it needs a whole stride before it)
+            ax.text(0.5, 0.5, f"no stride with a {what} score", transform=ax.transAxes,
+                    ha="center", va="center", fontsize=8)  # fmt: skip
     fig.tight_layout()
     return fig
 
