@@ -31,6 +31,7 @@ from exosim.humanoid import foot_contact_geom_names, qualified
 
 import mujoco
 import numpy as np
+from numpy.linalg import _umath_linalg
 from scipy.ndimage import gaussian_filter1d
 from scipy.optimize import nnls
 
@@ -206,12 +207,15 @@ def rate_limit(x: np.ndarray, dt: float, rate: float) -> np.ndarray:
     return 0.5 * (one_pass(x) + one_pass(x[::-1])[::-1])
 
 
-def load_share(t: float, t_on: float, t_off: float, ramp: float = SHARE_RAMP_S) -> float:
-    """Smooth 0..1 weight of a stance foot: rises after contact ``t_on``, falls to toe off."""
-    u = min(max((t - t_on) / ramp, 0.0), 1.0)
-    v = min(max((t_off - t) / ramp, 0.0), 1.0) if math.isfinite(t_off) else 1.0
-    s = lambda x: x * x * (3 - 2 * x)  # noqa: E731
-    return max(s(u) * s(v), 0.0)
+def load_share(t, t_on, t_off, ramp: float = SHARE_RAMP_S):
+    """Smooth 0..1 weight of a stance foot: rises after contact ``t_on``, falls to toe off
+    ``t_off`` (inf: never), s. Elementwise: floats or arrays that broadcast."""
+    t, t_on, t_off = (np.asarray(x, float) for x in (t, t_on, t_off))
+    u = np.clip((t - t_on) / ramp, 0.0, 1.0)
+    fin = np.isfinite(t_off)
+    v = np.where(fin, np.clip((np.where(fin, t_off, 0.0) - t) / ramp, 0.0, 1.0), 1.0)
+    w = np.maximum(u * u * (3 - 2 * u) * (v * v * (3 - 2 * v)), 0.0)
+    return float(w) if w.ndim == 0 else w
 
 
 # --- the reference as MuJoCo states ------------------------------------------------
@@ -449,7 +453,7 @@ def feedforward(model: mujoco.MjModel, adr: Addresses, ref, route, ts: np.ndarra
 
 def _load_shares(ts: np.ndarray, order: dict, t_on: dict) -> np.ndarray:
     """(N, 2) :func:`load_share` of each side's latest footstep in contact at each time
-    ``ts`` (1 before the first), elementwise in numpy (the same floats as the scalar one)."""
+    ``ts`` (1 before the first)."""
     out = np.ones((len(ts), 2))
     for k, s in enumerate(cv.SIDES):
         if not order[s]:
@@ -458,11 +462,7 @@ def _load_shares(ts: np.ndarray, order: dict, t_on: dict) -> np.ndarray:
         jj = np.maximum(j, 0)
         on = np.array([-1.0 if f.standing else f.t_contact for f in order[s]])[jj]
         off = np.array([f.t_toe_off for f in order[s]])[jj]
-        u = np.clip((ts - on) / SHARE_RAMP_S, 0.0, 1.0)
-        fin = np.isfinite(off)
-        v = np.where(fin, np.clip((np.where(fin, off, 0.0) - ts) / SHARE_RAMP_S, 0.0, 1.0), 1.0)
-        w = np.maximum(u * u * (3 - 2 * u) * (v * v * (3 - 2 * v)), 0.0)
-        out[:, k] = np.where(j >= 0, w, 1.0)
+        out[:, k] = np.where(j >= 0, load_share(ts, on, off), 1.0)
     return out
 
 
@@ -471,8 +471,6 @@ def _lstsq_stack(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ``np.linalg.lstsq(a[i], b[i], rcond=None)[0]`` for every i, in one call of numpy's own
     LAPACK gufunc (``np.linalg.lstsq`` takes one matrix at a time, and its Python wrapper
     costs more than the 4 x 6 solve)."""
-    from numpy.linalg import _umath_linalg
-
     m_, k_ = a.shape[-2:]
     rcond = np.finfo(np.float64).eps * max(m_, k_)
     with np.errstate(invalid="raise", over="ignore", divide="ignore", under="ignore"):

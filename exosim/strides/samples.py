@@ -255,23 +255,23 @@ class StrideRecorder:
         self.pelvis_x.append(float(pelvis_x))
 
     def _add_frame(self, f) -> None:
+        k = len(self.frame_t)
         self.frame_t.append(float(f.t))
-        if not isinstance(f, DepthFrame):  # a pending frame: rendered on resolve
-            self._pending[len(self.depth_mm)] = f
-            self.depth_mm.append(None)
-            self.rgb.append(None)
-            return
-        self.depth_mm.append(f.to_mm_uint16())
-        self.rgb.append(None if f.rgb is None else np.asarray(f.rgb, np.uint8))
+        self.depth_mm.append(None)
+        self.rgb.append(None)
+        if isinstance(f, DepthFrame):
+            self._store(k, f)
+        else:  # a pending frame: rendered on resolve
+            self._pending[k] = f
 
     def resolve(self, keys) -> None:
         """Render the pending frames of indices ``keys`` (the others stay unrendered)."""
         for k in sorted(set(keys)):
             f = self._pending.pop(k, None)
             if f is not None:
-                self._add_resolved(k, f.resolve())
+                self._store(k, f.resolve())
 
-    def _add_resolved(self, k: int, f: DepthFrame) -> None:
+    def _store(self, k: int, f: DepthFrame) -> None:
         self.depth_mm[k] = f.to_mm_uint16()
         self.rgb[k] = None if f.rgb is None else np.asarray(f.rgb, np.uint8)
 
