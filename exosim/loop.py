@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from exosim import conventions as cv
 from exosim.errors import ConfigError
 from exosim.faults import IMU_KEYS, Fault
+from exosim.gait.dynamics import rate_limit
 from exosim.recordings import NullRecorder
 from exosim.sensors.imu import ImuSample
 from exosim.strides.mhe import OnlineMheDetector
@@ -296,7 +297,7 @@ def build_forecast_fn(
     """``forecast_fn`` for :class:`ExoAssist`: the named forecaster, or the oracle
     (``clock()``: simulation time now, s; see :func:`oracle_forecast_fn`)."""
     if config.forecaster == ORACLE:
-        return oracle_forecast_fn(engine, clock)
+        return oracle_forecast_fn(engine, clock, config.impedance.forecast_limits.max_step_deg)
     from forecaster import load_forecaster
 
     fc = load_forecaster(config.forecaster, config.checkpoint)
@@ -331,6 +332,7 @@ def oracle_stride_window(
     return float(tau_mhe), float(max(dur, 0.5))
 
 
+ORACLE_STEP_MARGIN = 0.9  # the oracle's steps stay this far inside the forecast guard's limit
 ORACLE_SNAP_S = 0.15  # the oracle stride's ends move to the intended thigh's minimum this near
 
 
@@ -340,7 +342,9 @@ def _intended_minimum(engine, side: str, t: float) -> float:
     return float(g[int(np.argmin(engine.intended_thigh_deg(side, g)))])
 
 
-def oracle_forecast_fn(engine, clock: Callable[[], float] | None = None):
+def oracle_forecast_fn(
+    engine, clock: Callable[[], float] | None = None, max_step_deg: float | None = None
+):
     """The oracle ``forecast_fn``: the engine's intended thigh angle (deg, (100,)) for the
     stride that starts at the detected MHE ``t_mhe``, in the thigh IMU's frame.
 
@@ -354,7 +358,15 @@ def oracle_forecast_fn(engine, clock: Callable[[], float] | None = None):
       aligned phase: oracle forecast RMSE 5.5 -> 3.9 deg, tracking 5.7 -> 4.1 deg);
     - angle: the IMU's angle is zero at the standing calibration pose, the reference's is
       the thigh's inclination (about +4 deg while standing), so the reference's thigh angle
-      at its start (the pose the world calibrates in) is subtracted.
+      at its start (the pose the world calibrates in) is subtracted;
+    - steps: with ``max_step_deg`` (:func:`build_forecast_fn` passes the impedance
+      controller's ``ForecastLimits.max_step_deg``) the forecast is rate-limited, zero phase
+      (:func:`exosim.gait.dynamics.rate_limit`), to ``ORACLE_STEP_MARGIN`` of it. The set
+      point moves 8.5 deg per 1/100 stride (median; up to 10) on stair ascent just after toe
+      off and up to 13 on stair descent, where the thigh itself moves at most 6.8 and 9.1
+      (route.yaml S01..S10, transparent exo): the guard rejected those forecasts and held the
+      previous stride's trajectory for the whole stride (7 of S08 seed 3's; its oracle SA
+      tracking RMSE 3.74 -> 2.84 deg, transitions 5.52 -> 4.83 with the limit).
 
     Measured on route.yaml, S08 seed 3, zero torque, 26 strides in the first 18 s: a
     forecast's RMSE against the stride the thigh IMU then measured was 4-20 deg (median 10,
@@ -373,7 +385,10 @@ def oracle_forecast_fn(engine, clock: Callable[[], float] | None = None):
         if b2 - a2 >= 0.5:
             a, dur = a2, b2 - a2
         ts = a + dur * np.arange(100) / 100.0
-        return np.asarray(engine.intended_thigh_deg(side, ts), float) - zero[side]
+        out = np.asarray(engine.intended_thigh_deg(side, ts), float) - zero[side]
+        if max_step_deg is not None:
+            out = rate_limit(out, 1.0, ORACLE_STEP_MARGIN * max_step_deg)
+        return out
 
     return oracle
 

@@ -8,8 +8,10 @@ from exosim import conventions as cv
 from exosim.errors import ConfigError
 from exosim.faults import Fault
 from exosim.loop import (
+    ORACLE_STEP_MARGIN,
     ImuBuffer,
     LoopConfig,
+    build_forecast_fn,
     oracle_forecast_fn,
     oracle_stride_window,
     run_closed_loop,
@@ -20,6 +22,9 @@ from exosim.sensors.imu import ImuSample
 
 import numpy as np
 import pytest
+
+from controllers.impedance import ImpedanceConfig
+from controllers.safety import check_forecast
 
 SHORT = {"name": "short", "seed": 2, "subject": "S01", "terrain": [{"level": {"length": 5.0}}]}
 
@@ -92,6 +97,39 @@ def test_oracle_is_the_intention_in_the_imus_calibration_frame():
     # without a clock the MHE is taken to be now: tau 2.3, whose window snaps to 2.2 .. 3.2
     fn_now = oracle_forecast_fn(Engine())
     np.testing.assert_allclose(fn_now("left", None, None, None, 0)[0], 0.5 - 14.0, atol=1e-9)
+
+
+def test_the_oracle_stays_inside_the_forecast_guards_step_limit():
+    # an intention that flexes 30 deg within one sample (a stair-ascent swing at toe off
+    # moves the set point 8-10 deg per 1/100 stride): the guard would throw that forecast
+    # away, so the oracle gives the intention rate-limited (zero phase) inside the limit
+    class Ref:
+        t0, t_end = 0.0, 20.0
+
+        def thigh_deg(self, side, ts):
+            ts = np.asarray(ts, float).reshape(-1)
+            return np.where(ts < 2.6, 0.0, 30.0) + 2.0 * np.sin(2 * np.pi * ts)
+
+        def mhe_times(self, side):
+            return np.array([1.0, 2.0, 3.0, 4.0])
+
+    class Engine:
+        reference = Ref()
+        tau = 2.0
+
+        def intended_thigh_deg(self, side, ts):
+            return self.reference.thigh_deg(side, ts)
+
+    limits = ImpedanceConfig().forecast_limits
+    raw = oracle_forecast_fn(Engine())("left", None, None, None, 0)
+    assert check_forecast(raw, limits) is not None  # the jump: rejected as it stands
+    fn = build_forecast_fn(LoopConfig(forecaster="oracle"), Engine())
+    got = fn("left", None, None, None, 0)
+    assert check_forecast(got, limits) is None
+    assert np.max(np.abs(np.diff(got))) <= ORACLE_STEP_MARGIN * limits.max_step_deg + 1e-9
+    # away from the jump (the sine moves 0.13 deg per sample) the intention is kept as is
+    far = np.r_[0:40, 80:100]
+    np.testing.assert_allclose(got[far], raw[far], atol=1e-12)
 
 
 def test_imu_buffer_cuts_the_forecasters_19_channels():
