@@ -365,8 +365,9 @@ def oracle_forecast_fn(
       point moves 8.5 deg per 1/100 stride (median; up to 10) on stair ascent just after toe
       off and up to 13 on stair descent, where the thigh itself moves at most 6.8 and 9.1
       (route.yaml S01..S10, transparent exo): the guard rejected those forecasts and held the
-      previous stride's trajectory for the whole stride (7 of S08 seed 3's; its oracle SA
-      tracking RMSE 3.74 -> 2.84 deg, transitions 5.52 -> 4.83 with the limit).
+      previous stride's trajectory for the whole stride (5 of S08 seed 3's, on the first
+      ascent and at the ends of the descents; its oracle SA tracking RMSE 3.74 -> 2.84 deg,
+      transitions 5.52 -> 4.83 with the limit).
 
     Measured on route.yaml, S08 seed 3, zero torque, 26 strides in the first 18 s: a
     forecast's RMSE against the stride the thigh IMU then measured was 4-20 deg (median 10,
