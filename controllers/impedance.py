@@ -249,7 +249,9 @@ class ImpedanceController:
         self._last_theta = 0.0
         self._last_omega = 0.0
         self._counts: Counter[str] = Counter()
-        self._was_ok = {"imu_ok": True, "camera_ok": True}
+        # a sensor that was never fresh (before the camera's first frame) is no fault episode:
+        # counting one there reported a camera fault on every fault-free run, once per leg
+        self._was_ok = {"imu_ok": False, "camera_ok": False}
         self.last_reference: tuple[float, float] | None = None  # (theta_d rad, omega_d rad/s)
         self.last_command_nm = 0.0
         self._div_err_deg = 0.0  # low-passed |theta_d - theta|, deg

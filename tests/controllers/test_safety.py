@@ -131,6 +131,22 @@ def test_sensor_dropout_ramps_torque_down_in_time_and_back(kind, timeout):
     assert ctl.faults_handled["guard_clamped"] == 0
 
 
+def test_a_sensor_not_yet_fresh_at_the_start_is_no_fault_episode():
+    # the camera's first frame comes 0.1 s in (a run's first ticks precede it): the torque
+    # waits for it, but that is the start, not a fault; a later blackout still counts once
+    ctl = ImpedanceController(ImpedanceConfig(ramp_in_strides=0.0, divergence_deg=None))
+    ctl.set_forecast(sine_forecast(40, 10), 0.0)
+
+    def flags(t):
+        return True, 0.1 <= t < 2.0 or t >= 2.5
+
+    t, tau = drive(ctl, 4.0, 1.0, theta_rad=0.0, flags=flags)
+    assert np.all(tau[t < 0.1] == 0.0)  # nothing before the camera is fresh
+    assert np.max(np.abs(tau[(t > 0.5) & (t < 2.0)])) > 10.0
+    assert ctl.faults_handled["camera_fault_ramped"] == 1  # the blackout at 2.0 s only
+    assert ctl.faults_handled["imu_fault_ramped"] == 0
+
+
 def test_spline_controller_ramps_down_on_imu_dropout_but_ignores_the_camera():
     t, tau, _, _, _ = run_with_dropout(SplineTorqueController(), "imu", 2.0, 0.5)
     assert np.all(tau[(t >= 2.0 + 0.03 + LIM.fault_ramp_s + DT) & (t < 2.5)] == 0.0)
