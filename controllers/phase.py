@@ -251,6 +251,19 @@ class StrideTimer:
             self._revise(float(t), float(sample.angle_deg))
         return event
 
+    def move_last(self, t_mhe: float) -> None:
+        """The last MHE was at ``t_mhe`` (s) after all (a detector's revision): move it there,
+        and the last stride time with it."""
+        t_mhe = float(t_mhe)
+        if self.last_mhe_t is None or not math.isfinite(t_mhe):
+            return
+        if self._appended:
+            self.strides[-1] += t_mhe - self.last_mhe_t
+        self.last_mhe_t = t_mhe
+        self._moved = True
+        self._window_end = -math.inf  # no further revision of this one here
+        self._trough = None
+
     def _revise(self, t: float, angle: float) -> None:
         """Move the last MHE to a deeper minimum found shortly after it (see StrideConfig)."""
         if t > self._window_end:

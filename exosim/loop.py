@@ -223,11 +223,22 @@ class ExoAssist:
         leg = self.legs[side]
         ev = leg.detector.step(s.t, s.angle_deg)
         sample = ThighSample.from_imu(s)
-        leg.phase = leg.estimator.update(sample, s.t, mhe_event=ev.t if ev is not None else False)
+        revised = ev is not None and ev.revises and bool(leg.mhe_t)
+        if revised:  # the last MHE moved to a deeper minimum: the phase restarts from there
+            timer = getattr(leg.estimator, "timer", None)
+            if timer is not None:
+                timer.move_last(ev.t)
+        mhe_event = ev.t if ev is not None and not revised else False
+        leg.phase = leg.estimator.update(sample, s.t, mhe_event=mhe_event)
         leg.theta_rad = math.radians(sample.angle_deg)
         leg.omega_rad_s = math.radians(sample.rate_dps)
         if ev is not None:
-            leg.mhe_t.append(ev.t)
+            if revised:  # forecast again from the revised stride; drop the replaced one's
+                old = leg.mhe_t[-1]
+                leg.mhe_t[-1] = ev.t
+                leg.pending = deque(p for p in leg.pending if p[2] != old)
+            else:
+                leg.mhe_t.append(ev.t)
             if len(leg.mhe_t) >= 2:
                 self._forecast(side, leg, leg.mhe_t[-2], ev.t, s.t)
 

@@ -36,6 +36,37 @@ confirmed at the first sample where all hold:
 A candidate that could not be confirmed (refractory) is dropped once the angle has risen
 ``min_prominence_deg`` above it: the search for the next peak starts again there.
 
+Revision (``MheConfig.revise``, off by default): the simulated thigh's stance troughs are
+often double, and the first dip is confirmed before the deeper one comes:
+
+- on ramps and level ground, a first dip at the other foot's heel strike, a bump of
+  0.3-1 deg, and the minimum at toe off 0.1-0.15 s later;
+- after the last step of a stair descent, a dip at +3..+7 deg as the foot lands, then the
+  stance's minimum about 0.45 s later.
+
+So after each event a window stays open until the angle has risen ``revise_rise_deg``
+above it (the swing has begun) or ``revise_max_s`` has passed. A minimum in that window at
+least ``revise_margin_deg`` below the event, confirmed by the same rise rule, replaces the
+event: :meth:`OnlineMheDetector.step` returns it with ``revises=True``, it takes the last
+place in ``events``, and the last stride time moves with it. ``n_revised`` counts the
+replacements. The replaced event was an early false alarm that a consumer has already seen;
+the closed loop (:class:`exosim.loop.ExoAssist`) forecasts again from the revised one.
+
+On the physics walks of route.yaml S01..S10 (saved logs, online on the IMU):
+
+| | recall | precision, final events | precision, every issued event |
+|---|---|---|---|
+| without | 0.935 | 0.925 | 0.925 |
+| with | 0.965 (0.907-1.000 per subject) | 0.955 | 0.924 |
+
+The maximum delay is 50 ms in both. It stays off because of the closed loop (route.yaml,
+S08 seed 3). It helps the oracle (tracking 3.74 -> 3.15 deg, transitions 4.83 -> 3.28),
+last-stride (7.13 -> 6.58), and SFTIK's phase (4.9 -> 4.5 %) and forecast RMSE (3.88 ->
+3.63). But three of SFTIK's stair-ascent forecasts then had steps of 8.6-17.6 deg, so the
+forecast guard (8 deg) rejected them, and its stair-ascent tracking went from 3.33 to
+8.08 deg. SFTIK was trained on offline-segmented strides, and its stair-ascent forecasts
+sit close to the guard's limit.
+
 Confirmation delay (reported per event as ``MheEvent.delay_s``, from the candidate
 sample to the confirming sample): near its minimum a thigh angle is a parabola of curvature
 k (deg/s^2); it rises ``rise_deg`` after ``sqrt(2 rise_deg / k)``, so the delay is at most
@@ -89,10 +120,19 @@ class MheConfig:
     max_angle_deg: float = 15.0
     max_height_frac: float = 0.6  # no MHE above this fraction from the recent low to the peak
     depth_window_s: float = 2.0  # the recent low: the lowest filtered angle this long back
+    # Revision (off by default; see the module doc): an event is replaced by a deeper minimum
+    # that comes before the angle has risen revise_rise_deg above it (no swing yet), at most
+    # revise_max_s after it and at least revise_margin_deg below it. route.yaml S01..S10,
+    # saved physics walks: recall 0.935 -> 0.965, final precision 0.925 -> 0.955 (a rise of 8
+    # gave 0.951, 16 the same as 12; margins 0.2-0.5 within 0.002; the window 0.8 s the same)
+    revise: bool = False
+    revise_rise_deg: float = 12.0
+    revise_margin_deg: float = 0.5
+    revise_max_s: float = 0.6
 
     def __post_init__(self) -> None:
         for name in ("rate_hz", "cutoff_hz", "min_prominence_deg", "confirm_s", "min_stride_s",
-                     "depth_window_s"):  # fmt: skip
+                     "depth_window_s", "revise_rise_deg", "revise_max_s"):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"MheConfig.{name} must be a positive number, got {v!r}")
@@ -107,6 +147,10 @@ class MheConfig:
             raise ValueError(
                 f"MheConfig needs 0 <= rise_deg <= hysteresis_deg, got {self.rise_deg!r} and "
                 f"{self.hysteresis_deg!r}"
+            )
+        if not (math.isfinite(self.revise_margin_deg) and self.revise_margin_deg >= 0):
+            raise ValueError(
+                f"MheConfig.revise_margin_deg must be >= 0, got {self.revise_margin_deg!r}"
             )
         if not 0 < self.max_height_frac <= 1:
             raise ValueError(
@@ -135,6 +179,7 @@ class MheEvent:
     t: float
     angle_deg: float
     t_confirmed: float
+    revises: bool = False  # replaces the detector's previous event (a deeper minimum after it)
 
     @property
     def delay_s(self) -> float:
@@ -207,6 +252,8 @@ class OnlineMheDetector:
         self._recent: deque[float] = deque(maxlen=n)  # the filtered values of depth_window_s
         self.filtered_deg = math.nan  # the latest filtered angle, deg
         self.events: list[MheEvent] = []
+        self._rev: list | None = None  # while a revision window is open: [event, lowest since]
+        self.n_revised = 0  # events replaced by a deeper minimum
 
     @property
     def refractory_s(self) -> float:
@@ -226,6 +273,11 @@ class OnlineMheDetector:
         self.filtered_deg = y
         self._recent.append(y)
         event = None
+        if self._rev is not None:
+            event = self._revision(i, float(t), y)
+            if event is not None:
+                self._prev_y = y
+                return event
         if y > self._peak:
             self._peak, self._cand = y, None
         elif self._cand is None or y < self._cand[2]:
@@ -239,10 +291,40 @@ class OnlineMheDetector:
             self._last = event
             self.events.append(event)
             self._peak, self._cand = y, None  # the next stride's peak search starts here
+            if self.config.revise:
+                self._rev = [event, None]
         elif y - self._cand[2] >= self.config.min_prominence_deg:
             self._peak, self._cand = y, None  # a whole swing since a rejected minimum: restart
         self._prev_y = y
         return event
+
+    def _revision(self, i: int, t: float, y: float) -> MheEvent | None:
+        """The revised event this sample confirms, if any (the window closes on a rise of
+        ``revise_rise_deg`` or after ``revise_max_s``)."""
+        c = self.config
+        ev, low = self._rev
+        if y - ev.angle_deg >= c.revise_rise_deg or t - ev.t > c.revise_max_s:
+            self._rev = None
+            return None
+        if low is None or y < low[2]:
+            self._rev[1] = (i, t, y)
+            return None
+        li, lt, ly = low
+        if ly > ev.angle_deg - c.revise_margin_deg:
+            return None
+        rise = y - ly
+        held = t - lt >= c.confirm_s - 1e-9
+        if not (rise >= c.hysteresis_deg or (held and rise >= c.rise_deg and y > self._prev_y)):
+            return None
+        new = MheEvent(index=li, t=lt, angle_deg=ly, t_confirmed=t, revises=True)
+        if self._strides and len(self.events) >= 2:
+            self._strides[-1] += lt - ev.t
+        self.events[-1] = new
+        self._last = new
+        self.n_revised += 1
+        self._rev = [new, None]
+        self._peak, self._cand = y, None
+        return new
 
     def _confirms(self, t: float, y: float) -> bool:
         c = self.config

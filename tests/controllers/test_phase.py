@@ -303,3 +303,16 @@ def test_aligned_phase_rejects_invalid_and_stale_forecasts():
     assert not est.set_reference(good[:50], mhe[-1])  # wrong shape
     assert not est.set_reference(good, mhe[-1] - 1.0)  # the previous stride's, late
     assert est.set_reference(good, mhe[-1])
+
+
+def test_stride_timer_move_last_shifts_the_mhe_and_its_stride():
+    from controllers.phase import StrideConfig, StrideTimer, ThighSample
+
+    timer = StrideTimer(StrideConfig(skip_first_strides=0))
+    for t in (1.0, 2.1):
+        timer.update(ThighSample(t, -15.0, 0.0), t, mhe_event=t)
+    assert list(timer.strides) == [pytest.approx(1.1)]
+    timer.move_last(2.25)  # a detector revised the MHE of 2.1 s to 2.25 s
+    assert timer.last_mhe_t == 2.25 and list(timer.strides) == [pytest.approx(1.25)]
+    timer.update(ThighSample(3.35, -15.0, 0.0), 3.35, mhe_event=3.35)
+    assert list(timer.strides) == [pytest.approx(1.25), pytest.approx(1.1)]

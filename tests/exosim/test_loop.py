@@ -147,6 +147,47 @@ def test_imu_buffer_cuts_the_forecasters_19_channels():
     np.testing.assert_allclose(kin[10:13, 0], [-10, -20, -30])  # gyro of the left thigh
 
 
+def test_a_revised_mhe_moves_the_stride_and_is_forecast_again():
+    # the left thigh: MHEs at 0.5 s and, after a swing, a double trough (a dip at 1.55 s, a
+    # 0.5 deg bump, the minimum at 1.67 s). A revising detector first takes the dip, then
+    # replaces it: the stack forecasts the stride again from the revised MHE, drops nothing
+    # twice, and restarts the phase from 1.67 s
+    from exosim.loop import ExoAssist
+    from exosim.strides.mhe import MheConfig, OnlineMheDetector
+
+    from controllers.base import TorqueLimits
+
+    calls = []
+
+    def fc(side, kin, img_prev, img_next, t_mhe):
+        calls.append((side, round(t_mhe, 2), kin.shape[1]))
+        return np.full(100, 10.0) + 10 * np.sin(np.linspace(0, 2 * np.pi, 100))
+
+    exo = ExoAssist(LoopConfig(latency_s=0.0), TorqueLimits(), fc, 0.01)
+    exo.legs["left"].detector = OnlineMheDetector(MheConfig(revise=True))
+    knots_t = [0.0, 0.5, 1.0, 1.55, 1.61, 1.67, 1.8, 2.99]
+    knots_y = [20.0, -16.0, 30.0, -15.0, -14.5, -16.0, 0.0, 30.0]
+    exo.frames.append((0.0, np.zeros((4, 4), np.float32)))
+    for i in range(1, 250):
+        t = i / 100
+        for name in ("left_thigh", "right_thigh", "back"):
+            ang = float(np.interp(t, knots_t, knots_y)) if name == "left_thigh" else 0.0
+            smp = ImuSample(t, name, np.zeros(3), np.zeros(3), ang, ang)
+            exo.imu.add(smp)
+            if name == "left_thigh":
+                exo._thigh_sample("left", smp)
+    leg = exo.legs["left"]
+    assert np.allclose(leg.mhe_t, [0.5, 1.67], atol=0.015)  # the dip's place taken
+    assert [c[:2] for c in calls] == [("left", 1.56), ("left", 1.67)]  # and forecast again
+    assert calls[1][2] > calls[0][2]  # the revised stride is the longer one
+    assert len(leg.pending) == 1 and leg.pending[0][2] == pytest.approx(1.67, abs=0.015)
+    assert leg.estimator.timer.last_mhe_t == pytest.approx(1.67, abs=0.015)
+    # the phase counts from the revised MHE, not from the dip 0.11 s before it
+    T = leg.phase.stride_time_s
+    assert leg.phase.phase == pytest.approx((2.49 - leg.estimator.timer.last_mhe_t) / T)
+    assert leg.phase.phase < (2.49 - 1.6) / T
+
+
 def test_faults_never_stop_the_run_and_limits_hold(faulted_run):
     run, faults = faulted_run
     x = run.ticks

@@ -9,6 +9,7 @@ integer, whatever the cadence does.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from exosim.sensors.imu import ImuSample
 from exosim.strides import (
@@ -420,10 +421,15 @@ def test_an_mhe_high_in_the_range_from_the_last_mhe_to_the_peak_is_rejected():
     for cfg in (MheConfig(), MheConfig(max_angle_deg=25.0)):
         events = detect_online(t, y, cfg)
         assert [round(e.t, 1) for e in events] == [1.0, 2.6]
-    # with both off the dip is taken, and its refractory window then hides the true MHE
-    # 0.5 s later (the checks are what reject the dip)
-    loose = detect_online(t, y, MheConfig(max_height_frac=1.0, max_angle_deg=25.0))
-    assert [round(e.t, 1) for e in loose] == [1.0, 2.1]
+    # with both off the dip is taken, and its refractory window then hides
+    # the true MHE 0.5 s later (the checks are what reject the dip)
+    loose = MheConfig(max_height_frac=1.0, max_angle_deg=25.0)
+    assert [round(e.t, 1) for e in detect_online(t, y, loose)] == [1.0, 2.1]
+    # the revision (opt-in) replaces such a dip by the deeper minimum, after a false alarm
+    det = OnlineMheDetector(replace(loose, revise=True))
+    issued = [e for ti, yi in zip(t, y, strict=True) if (e := det.step(ti, yi))]
+    assert [round(e.t, 1) for e in det.events] == [1.0, 2.6] and det.n_revised == 1
+    assert [e.revises for e in issued] == [False, False, True]
 
 
 def test_a_dip_once_taken_for_an_mhe_does_not_lock_the_detector_onto_later_dips():
@@ -463,3 +469,72 @@ def test_a_dip_just_before_a_stair_descent_landing_is_not_an_mhe():
     # at the old 25 deg limit the dip is confirmed and the true MHE falls in its refractory
     old = [e.t for e in detect_online(t, y, MheConfig(max_angle_deg=25.0))]
     assert len(old) == 2 and np.allclose(old, [0.3, 1.33], atol=0.02)
+
+
+REVISE = MheConfig(revise=True)
+
+
+def _issued(cfg, t, y):
+    """(every event the detector returned, in order; the detector)."""
+    det = OnlineMheDetector(cfg)
+    return [e for ti, yi in zip(t, y, strict=True) if (e := det.step(ti, yi))], det
+
+
+def test_a_double_trough_is_revised_to_its_deeper_minimum_in_time():
+    # level/ramp stance in the physics walks: a first dip at the other foot's heel strike
+    # (-15 deg), a 0.5 deg bump, the deeper minimum at toe off 0.12 s later (-16 deg), then
+    # the swing; the previous MHE at 0.5 s
+    t = np.arange(1, 300) / RATE
+    knots_t = [0.0, 0.5, 1.0, 1.55, 1.61, 1.67, 1.8, 2.99]
+    knots_y = [20.0, -16.0, 30.0, -15.0, -14.5, -16.0, 0.0, 30.0]
+    y = np.interp(t, knots_t, knots_y)
+    issued, det = _issued(REVISE, t, y)  # (the filter lags the angle by a sample)
+    assert np.allclose([e.t for e in issued[1:]], [1.55, 1.67], atol=0.015)  # dip, revised
+    assert [e.revises for e in issued] == [False, False, True]
+    assert np.allclose([e.t for e in det.events], [0.5, 1.67], atol=0.015)
+    assert det.n_revised == 1
+    assert issued[-1].delay_s <= 0.06  # confirmed within the detector's bound of the minimum
+    assert det._strides == pytest.approx([1.67 - 0.5], abs=0.015)  # the stride moved too
+    # without the revision (the default) the first dip stays the MHE
+    _, old = _issued(MheConfig(), t, y)
+    assert np.allclose([e.t for e in old.events], [0.5, 1.55], atol=0.015)
+    assert old.n_revised == 0
+
+
+def test_the_landing_dip_after_a_flight_is_revised_to_the_stance_minimum():
+    # the last step of a stair descent: the foot lands at +28, the thigh dips to +6, rises to
+    # +15 as the knee flexes and extends to -10 0.45 s after the dip (the stance minimum)
+    t = np.arange(1, 350) / RATE
+    knots_t = [0.0, 0.4, 1.0, 1.3, 1.5, 1.75, 1.95, 2.4, 3.49]
+    knots_y = [20.0, 5.0, 45.0, 28.0, 6.0, 15.0, -10.0, 30.0, 30.0]
+    y = np.interp(t, knots_t, knots_y)
+    issued, det = _issued(REVISE, t, y)
+    assert np.allclose([e.t for e in det.events], [0.4, 1.95], atol=0.015)
+    assert [e.revises for e in issued] == [False, False, True]
+    assert issued[1].t == pytest.approx(1.5, abs=0.015)  # the landing dip, issued first
+
+
+def test_no_revision_once_the_swing_has_begun():
+    # strides whose minima deepen by 1 deg each: every MHE is followed by a 45 deg swing, so
+    # each next one is a new MHE, never a revision of the last
+    T = 1.1
+    t = np.arange(0.0, 6.0, 1 / RATE)
+    y = 7.5 - 22.5 * np.cos(2 * np.pi * t / T) - t / T
+    issued, det = _issued(REVISE, t, y)
+    assert len(det.events) == 5 and det.n_revised == 0
+    assert not any(e.revises for e in issued)
+    assert np.allclose([e.t for e in det.events], np.arange(1, 6) * T, atol=0.03)
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("revise_rise_deg", 0.0),
+        ("revise_max_s", -1.0),
+        ("revise_margin_deg", -0.1),
+        ("revise_margin_deg", math.nan),
+    ],  # fmt: skip
+)
+def test_revision_settings_are_validated(field, value):
+    with pytest.raises(ValueError, match=field):
+        MheConfig(**{field: value})
