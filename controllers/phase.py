@@ -257,12 +257,15 @@ class StrideTimer:
         t_mhe = float(t_mhe)
         if self.last_mhe_t is None or not math.isfinite(t_mhe):
             return
-        if self._appended:
-            self.strides[-1] += t_mhe - self.last_mhe_t
-        self.last_mhe_t = t_mhe
-        self._moved = True
+        self._shift_last(t_mhe)
         self._window_end = -math.inf  # no further revision of this one here
         self._trough = None
+
+    def _shift_last(self, t_mhe: float) -> None:
+        """Move the last MHE to ``t_mhe``, and the stride time that ends at it."""
+        if self._appended:
+            self.strides[-1] += t_mhe - self.last_mhe_t
+        self.last_mhe_t, self._moved = t_mhe, True
 
     def _revise(self, t: float, angle: float) -> None:
         """Move the last MHE to a deeper minimum found shortly after it (see StrideConfig)."""
@@ -270,10 +273,8 @@ class StrideTimer:
             self._trough = None
             return
         if angle < self._trough - (0.0 if self._moved else self.config.revise_margin_deg):
-            shift = t - self.last_mhe_t
-            self.last_mhe_t, self._trough, self._moved = t, angle, True
-            if self._appended:
-                self.strides[-1] += shift
+            self._shift_last(t)
+            self._trough = angle
 
 
 def warmup_estimate(timer: StrideTimer, t: float, event: MheEvent | None) -> PhaseEstimate:

@@ -395,7 +395,7 @@ def _lift_envelope(u: np.ndarray, deficit: np.ndarray, width: float = 0.2,
         # only |u - uj| < width can rise (k = 0 elsewhere adds 0): on an ascending u, that
         # window alone (the same floats, a fraction of the work)
         a, b = np.searchsorted(u, (uj - width, uj + width)) if ascending else (0, len(u))
-        k = np.minimum(np.maximum(1 - np.abs(u[a:b] - uj) / width, 0.0), 1.0)
+        k = 1 - np.abs(u[a:b] - uj) / width  # (smoothstep clips it to [0, 1])
         lift[a:b] = np.maximum(lift[a:b], dj * smoothstep(k) * 1.0)
     lift = gaussian_filter1d(lift, 2.0, mode="nearest") if len(u) > 5 else lift
     window = smoothstep(u / 0.12) * smoothstep((1 - u) / land)

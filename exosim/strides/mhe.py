@@ -310,11 +310,7 @@ class OnlineMheDetector:
             self._rev[1] = (i, t, y)
             return None
         li, lt, ly = low
-        if ly > ev.angle_deg - c.revise_margin_deg:
-            return None
-        rise = y - ly
-        held = t - lt >= c.confirm_s - 1e-9
-        if not (rise >= c.hysteresis_deg or (held and rise >= c.rise_deg and y > self._prev_y)):
+        if ly > ev.angle_deg - c.revise_margin_deg or not self._risen(t, y, lt, ly):
             return None
         new = MheEvent(index=li, t=lt, angle_deg=ly, t_confirmed=t, revises=True)
         if self._strides and len(self.events) >= 2:
@@ -336,6 +332,12 @@ class OnlineMheDetector:
         low = min(self._recent)  # O(window): after the cheap checks, called on rising samples
         if cy - low > c.max_height_frac * (self._peak - low):
             return False
+        return self._risen(t, y, ct, cy)
+
+    def _risen(self, t: float, y: float, ct: float, cy: float) -> bool:
+        """The rise rule: the angle ``y`` at ``t`` has risen ``hysteresis_deg`` above the
+        minimum ``cy`` at ``ct``, or ``rise_deg`` (still rising) after ``confirm_s``."""
+        c = self.config
         rise = y - cy
         held = t - ct >= c.confirm_s - 1e-9
         return rise >= c.hysteresis_deg or (held and rise >= c.rise_deg and y > self._prev_y)
