@@ -390,13 +390,12 @@ def _lift_envelope(u: np.ndarray, deficit: np.ndarray, width: float = 0.2,
     """Smooth non-negative lift >= deficit (away from the ends), 0 with zero slope at u=0, 1;
     it fades out over the last ``land`` of the swing."""
     lift = np.zeros_like(u)
-    ascending = bool(np.all(np.diff(u) > 0))
-    for uj, dj in zip(u[deficit > 0], deficit[deficit > 0], strict=True):
-        # only |u - uj| < width can rise (k = 0 elsewhere adds 0): on an ascending u, that
-        # window alone (the same floats, a fraction of the work)
-        a, b = np.searchsorted(u, (uj - width, uj + width)) if ascending else (0, len(u))
-        k = 1 - np.abs(u[a:b] - uj) / width  # (smoothstep clips it to [0, 1])
-        lift[a:b] = np.maximum(lift[a:b], dj * smoothstep(k) * 1.0)
+    pos = deficit > 0
+    if pos.any():
+        # every sample against every lifting sample at once (N x M, M <= N ~ 100 samples of
+        # a swing); smoothstep clips k to [0, 1], so a point adds 0 beyond its width
+        k = 1 - np.abs(u[:, None] - u[pos][None, :]) / width
+        lift = np.maximum(lift, (deficit[pos][None, :] * smoothstep(k)).max(axis=1))
     lift = gaussian_filter1d(lift, 2.0, mode="nearest") if len(u) > 5 else lift
     window = smoothstep(u / 0.12) * smoothstep((1 - u) / land)
     return lift * window
@@ -500,15 +499,22 @@ def _geometric_legs(plan, route, t, g, legs, rad, contact, ankle, pitch, foot_y,
             pts = sole_points(geo)
 
             def deficits(a_sw, b_sw, pts=pts, margin=margin):
-                out = np.zeros((len(pts), len(a_sw)))
-                for i, p in enumerate(pts):
+                xzs, xs = [], []
+                for p in pts:
                     xz = foot_point(a_sw, b_sw, p)
+                    xzs.append(xz)
                     # the ground under the point and up to 2 cm either side (tracking
                     # error), but not beyond the sole's ends: the heel need not clear a
                     # nosing that lies behind it, nor the toe one ahead of it
-                    offs = [o for o in (-0.02, 0.0, 0.02)
-                            if -geo.heel_back <= p[0] + o <= geo.toe_fwd]  # fmt: skip
-                    ground = np.max([route.height_at(xz[:, 0] + o) for o in offs], 0)
+                    xs.append([xz[:, 0] + o for o in (-0.02, 0.0, 0.02)
+                               if -geo.heel_back <= p[0] + o <= geo.toe_fwd])  # fmt: skip
+                # one terrain query for all points and offsets (height_at is elementwise)
+                flat = route.height_at(np.concatenate([x for row in xs for x in row]))
+                out = np.zeros((len(pts), len(a_sw)))
+                j, n = 0, len(a_sw)
+                for i, (xz, row) in enumerate(zip(xzs, xs, strict=True)):
+                    ground = flat[j : j + n * len(row)].reshape(len(row), n).max(axis=0)
+                    j += n * len(row)
                     out[i] = ground + margin - xz[:, 1]
                 return out
 

@@ -90,7 +90,18 @@ class Template:
         return fourier_eval(self.coef[channel], phi, deriv)
 
     def eval_all(self, phi) -> dict[str, np.ndarray]:
-        return {c: self.eval(c, phi) for c in CHANNELS}
+        # the channels share one basis (same length): its cosines and sines once, not per
+        # channel (the same floats as eval)
+        lengths = {len(self.coef[c]) for c in CHANNELS}
+        if len(lengths) != 1:
+            return {c: self.eval(c, phi) for c in CHANNELS}
+        c_, s_ = _basis(np.asarray(phi, dtype=float), (lengths.pop() - 1) // 2)
+        out = {}
+        for ch in CHANNELS:
+            k = self.coef[ch]
+            n = (len(k) - 1) // 2
+            out[ch] = k[0] + c_ @ k[1 : n + 1] + s_ @ k[n + 1 :]
+        return out
 
     def hip_flex(self, phi) -> np.ndarray:
         """Hip flexion, deg: ``thigh + pelvis_tilt``."""
@@ -113,14 +124,19 @@ class Template:
         return replace(self, coef=coef)
 
 
+def _basis(phi: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of 2 pi k phi, k = 1..n, shape phi.shape + (n,)."""
+    arg = phi[..., None] * (2 * np.pi * np.arange(1, n + 1))
+    return np.cos(arg), np.sin(arg)
+
+
 def fourier_eval(coef: np.ndarray, phi, deriv: int = 0) -> np.ndarray:
     """Evaluate ``[a0, a1..aN, b1..bN]`` (or its phase derivative) at ``phi`` (any shape)."""
     phi = np.asarray(phi, dtype=float)
     n = (len(coef) - 1) // 2
     k = np.arange(1, n + 1)
     w = 2 * np.pi * k
-    arg = phi[..., None] * w
-    c, s = np.cos(arg), np.sin(arg)
+    c, s = _basis(phi, n)
     a, b = coef[1 : n + 1], coef[n + 1 :]
     if deriv == 0:
         return coef[0] + c @ a + s @ b

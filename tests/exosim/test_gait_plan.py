@@ -306,3 +306,15 @@ def test_random_routes_always_get_a_plan(seed, subject):
     xs = [f.x for f in plan.footsteps if not f.standing]
     assert xs[-1] > sc.route.end_x - 2.0  # it gets to the end of the route
     assert all(b >= a - 1e-9 for a, b in zip(xs[:-1], xs[1:], strict=False))  # onwards only
+
+
+def test_template_eval_all_equals_each_channels_eval():
+    from exosim.gait.templates import CHANNELS, template_for
+
+    phi = np.linspace(-0.3, 1.7, 57)
+    for lab, inc in (("LW", 0.0), ("SD", 0.0), ("RA", 9.0)):
+        T = template_for(lab, inc)
+        got = T.eval_all(phi)
+        assert set(got) == set(CHANNELS)
+        for c in CHANNELS:
+            np.testing.assert_array_equal(got[c], T.eval(c, phi))

@@ -331,3 +331,28 @@ def test_ramp_descent_thigh_extends_most_before_toe_off_in_a_rounded_trough():
     assert len(lead) >= 8
     assert min(lead) >= 0.05, lead
     assert min(rise) >= 0.7, rise
+
+
+def test_lift_envelope_is_the_max_of_each_deficits_bump():
+    """The batched envelope against the definition, written out point by point: every
+    sample with a deficit d_j at u_j raises the lift to d_j * smoothstep(1 - |u - u_j| / w),
+    then the light smoothing and the end window."""
+    from scipy.ndimage import gaussian_filter1d
+
+    from exosim.gait.ik import smoothstep
+    from exosim.gait.reference import _lift_envelope
+
+    rng = np.random.default_rng(3)
+    u = np.linspace(0.0, 1.0, 83)
+    deficit = np.where(rng.random(83) < 0.3, rng.random(83) * 0.05, -rng.random(83))
+    for width, land in ((0.2, 0.08), (0.1, 0.2)):
+        lift = np.zeros_like(u)
+        for uj, dj in zip(u, deficit, strict=True):
+            if dj > 0:
+                for i, ui in enumerate(u):
+                    lift[i] = max(lift[i], dj * float(smoothstep(1 - abs(ui - uj) / width)))
+        want = gaussian_filter1d(lift, 2.0, mode="nearest")
+        want *= smoothstep(u / 0.12) * smoothstep((1 - u) / land)
+        np.testing.assert_allclose(_lift_envelope(u, deficit, width, land), want, rtol=0,
+                                   atol=1e-15)  # fmt: skip
+    assert not _lift_envelope(u, -np.ones_like(u)).any()  # no deficit, no lift
