@@ -13,13 +13,13 @@ along -z) projects to ``u + 0.5 = cx + fx * x / -z``, ``v + 0.5 = cy - fy * y / 
 Depth
 -----
 ``depth_m`` is z-depth (distance along the optical axis, not ray length) in metres, float32,
-clipped to [0, max_depth_m] (5 m: beyond it and where nothing is hit it reads 5). MuJoCo's
-``Renderer`` already linearises the depth buffer into metric z-depth (checked against an
-analytic plane in the tests). The person's and the exo's geoms (``hidden_groups``) and
+clipped to [0, max_depth_m] (5 m: beyond it and where nothing is hit it reads 5). The depth
+buffer is linearised into metric z-depth as ``mujoco.Renderer`` does (checked against an
+analytic plane and against ``mujoco.Renderer`` in the tests). The person's and the exo's geoms (``hidden_groups``) and
 every site, tendon and decoration are not drawn. Optional noise: each pixel times
 (1 + depth_noise_frac * N(0, 1)), before clipping. Optional RGB at the same rate.
 
-Cost: the renderer reuses one GL context; depth rendering uses MuJoCo's segmentation mode
+Cost: the cameras of a process share one GL context per image size (made once); depth rendering uses MuJoCo's segmentation mode
 (no lighting or textures) and shadows, reflections, skybox, haze and fog are off. A MuJoCo
 ``plane`` geom is drawn as a fine grid and costs a few ms per frame in software GL; build
 floors from boxes. See BENCHMARKS / the report for measured costs.
@@ -28,6 +28,7 @@ floors from boxes. See BENCHMARKS / the report for measured costs.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 from exosim import conventions
@@ -124,7 +125,87 @@ def forward_camera_xyaxes(pitch_down_deg: float) -> tuple[float, ...]:
     return (0.0, -1.0, 0.0, math.sin(p), 0.0, math.cos(p))
 
 
-def _make_renderer(model: mujoco.MjModel, size: int) -> mujoco.Renderer:
+# One offscreen GL context per image size, kept for the life of the process and shared by
+# every camera: making one costs about 0.15 s under Mesa's EGL (a fresh MjrContext in it
+# 0.2 s, in a reused one 0.08 s), and a dataset worker builds a new world for every unit.
+# (A forked child makes its own: a GL context does not survive a fork.)
+_GL_CONTEXTS: dict[tuple[int, int], object] = {}
+
+
+def _shared_gl_context(size: int):
+    key = (os.getpid(), size)
+    ctx = _GL_CONTEXTS.get(key)
+    if ctx is None:
+        from mujoco.rendering.classic import gl_context
+
+        if gl_context.GLContext is None:  # pragma: no cover (no GL backend at all)
+            raise RuntimeError("mujoco has no OpenGL backend (set MUJOCO_GL=egl)")
+        ctx = _GL_CONTEXTS[key] = gl_context.GLContext(size, size)
+    return ctx
+
+
+class _OffscreenRenderer:
+    """What :class:`mujoco.Renderer` does for this camera (a scene, an offscreen MjrContext,
+    depth linearised to metres, images flipped to row 0 = top), on the process's shared GL
+    context (:func:`_shared_gl_context`). Only the MjrContext is freed on :meth:`close`.
+    The pixels equal ``mujoco.Renderer``'s (tested)."""
+
+    def __init__(self, model: mujoco.MjModel, size: int):
+        self.model = model
+        self.size = size
+        self.scene = mujoco.MjvScene(model=model, maxgeom=10000)
+        self._rect = mujoco.MjrRect(0, 0, size, size)
+        self._gl = _shared_gl_context(size)
+        self._gl.make_current()
+        self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
+        self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+
+    def render_depth(self) -> np.ndarray:
+        """(S, S) float32 z-depth, m, of the scene (drawn flat: segmentation colours)."""
+        flags = self.scene.flags
+        saved = flags.copy()
+        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
+        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        try:
+            buf = self._draw(None, np.empty((self.size, self.size), np.float32))
+        finally:
+            np.copyto(flags, saved)
+        # the [0, 1] depth buffer (far plane at 0) to metric z-depth, in float32 constants
+        # and float64 arithmetic, as mujoco.Renderer does
+        extent = self.model.stat.extent
+        near = np.float32(self.model.vis.map.znear * extent)
+        far = np.float32(self.model.vis.map.zfar * extent)
+        z = buf.astype(np.float64)
+        if self.scene.camera[0].orthographic:
+            z = far - z * (far - near)
+        else:
+            c = np.float32(-0.5) * (-(far + near) / (far - near)) - np.float32(0.5)
+            d = np.float32(-0.5) * (-(np.float32(2) * far * near) / (far - near))
+            z = d / (z + c)
+        return z.astype(np.float32)
+
+    def render_rgb(self) -> np.ndarray:
+        """(S, S, 3) uint8 colour image of the scene."""
+        return self._draw(np.empty((self.size, self.size, 3), np.uint8), None)
+
+    def _draw(self, rgb, depth):
+        if self._ctx is None:
+            raise RuntimeError("render after close")
+        self._gl.make_current()
+        mujoco.mjr_render(self._rect, self.scene, self._ctx)
+        mujoco.mjr_readPixels(rgb, depth, self._rect, self._ctx)
+        out = rgb if rgb is not None else depth
+        return np.ascontiguousarray(out[::-1])  # GL's row 0 is the bottom
+
+    def close(self) -> None:
+        if self._ctx is not None:
+            self._gl.make_current()
+            self._ctx.free()
+            self._ctx = None
+
+
+def _make_renderer(model: mujoco.MjModel, size: int) -> _OffscreenRenderer:
     """A size x size offscreen renderer, with a useful message when no GL context can be made."""
     if model.vis.global_.offwidth < size or model.vis.global_.offheight < size:
         raise ValueError(
@@ -132,7 +213,7 @@ def _make_renderer(model: mujoco.MjModel, size: int) -> mujoco.Renderer:
             f"smaller than the {size}x{size} camera image (<visual><global offwidth=...>)"
         )
     try:
-        return mujoco.Renderer(model, size, size)
+        return _OffscreenRenderer(model, size)
     except Exception as err:  # mujoco.FatalError, GLFW errors without a display, ...
         from mujoco.rendering.classic import gl_context
 
@@ -166,15 +247,16 @@ _SCENE_FIELDS = ("geom_xpos", "geom_xmat", "xpos", "xmat", "xquat", "cam_xpos", 
 @dataclass(frozen=True, eq=False)
 class PendingFrame:
     """A frame measured at ``t`` but not yet rendered (:class:`DepthCamera` with
-    ``deferred=True``): the scene state and the noise generator's state of that instant.
-    :meth:`resolve` renders it (while its camera is open) into the :class:`DepthFrame` the
-    camera would have delivered then, pixel for pixel."""
+    ``deferred=True``): the scene state of that instant and the frame's index since the
+    camera's reset (which keys its noise). :meth:`resolve` renders it (while its camera is
+    open) into the :class:`DepthFrame` the camera would have delivered then, pixel for
+    pixel."""
 
     t: float
     camera: DepthCamera
     model: mujoco.MjModel
     scene: dict
-    rng_state: dict | None
+    index: int
 
     def resolve(self) -> DepthFrame:
         return self.camera._resolve(self)
@@ -194,7 +276,14 @@ class DepthCamera(Sensor):
 
     ``deferred``: deliver :class:`PendingFrame` s instead, rendered only when resolved - for
     a consumer that keeps a few frames of many (the dataset export keeps the key frames:
-    1 in 8). The noise generator advances exactly as if every frame had been rendered.
+    1 in 8).
+
+    Depth noise: frame ``k`` (counted from the reset) draws its noise from its own
+    generator, seeded by one draw from the camera's generator at reset and by ``k``
+    (``numpy.random.SeedSequence`` spawn keys). A frame's noise therefore does not depend
+    on which other frames were rendered, and a deferred frame that is never rendered costs
+    no draws (drawing and dropping 224 x 224 normals was a third of a deferred frame's
+    cost in the dataset export).
     """
 
     jitter_ok = True
@@ -227,7 +316,7 @@ class DepthCamera(Sensor):
         self.deferred = bool(deferred)
         self._scratch: mujoco.MjData | None = None  # where pending frames are restored
         self._scratch_model: mujoco.MjModel | None = None
-        self._renderer: mujoco.Renderer | None = None
+        self._renderer: _OffscreenRenderer | None = None
         self._renderer_model: mujoco.MjModel | None = None
         self.option = mujoco.MjvOption()
         self.option.geomgroup[:] = 1
@@ -239,7 +328,8 @@ class DepthCamera(Sensor):
 
     def _reset(self, model, data, rng) -> None:
         self._cam = resolve_id(model, mujoco.mjtObj.mjOBJ_CAMERA, self.camera_name, "camera")
-        self._rng = rng
+        self._noise_entropy = int(rng.integers(0, 2**63))
+        self._frame = 0
         extent = float(model.stat.extent)
         if model.vis.map.znear * extent > self.near_m:
             model.vis.map.znear = self.near_m / extent
@@ -285,26 +375,24 @@ class DepthCamera(Sensor):
             mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC,
             r.scene,
         )
-        r.enable_depth_rendering()
-        return r.render()
+        return r.render_depth()
 
     def render_rgb(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         """(S, S, 3) uint8 colour image of the scene last set up by :meth:`render_depth`."""
-        r = self._renderer
-        r.disable_depth_rendering()
-        img = r.render()
-        r.enable_depth_rendering()
-        return img
+        return self._renderer.render_rgb()
+
+    def _noise_rng(self, index: int) -> np.random.Generator:
+        """The generator of frame ``index``'s depth noise (see the class docstring)."""
+        seq = np.random.SeedSequence(self._noise_entropy, spawn_key=(index,))
+        return np.random.Generator(np.random.PCG64(seq))
 
     def _measure(self, model, data, t: float) -> DepthFrame | PendingFrame:
+        index = self._frame
+        self._frame += 1
         if self.deferred:
             scene = {f: getattr(data, f).copy() for f in _SCENE_FIELDS}
-            state = None
-            if self.config.depth_noise_frac > 0:  # draw (and drop) this frame's noise now
-                state = self._rng.bit_generator.state
-                self._rng.standard_normal(out=self._noise_buf, dtype=np.float32)
-            return PendingFrame(float(t), self, model, scene, state)
-        return self._finish(model, data, t, self._rng)
+            return PendingFrame(float(t), self, model, scene, index)
+        return self._finish(model, data, t, index)
 
     def _resolve(self, frame: PendingFrame) -> DepthFrame:
         if self._renderer is None or frame.model is not self._renderer_model:
@@ -318,17 +406,13 @@ class DepthCamera(Sensor):
         d = self._scratch
         for f, v in frame.scene.items():
             getattr(d, f)[:] = v
-        rng = None
-        if frame.rng_state is not None:
-            rng = np.random.Generator(type(self._rng.bit_generator)())
-            rng.bit_generator.state = frame.rng_state
-        return self._finish(model, d, frame.t, rng)
+        return self._finish(model, d, frame.t, frame.index)
 
-    def _finish(self, model, data, t: float, rng) -> DepthFrame:
+    def _finish(self, model, data, t: float, index: int) -> DepthFrame:
         depth = self.render_depth(model, data)
         frac = self.config.depth_noise_frac
         if frac > 0:
-            noise = rng.standard_normal(out=self._noise_buf, dtype=np.float32)
+            noise = self._noise_rng(index).standard_normal(out=self._noise_buf, dtype=np.float32)
             noise *= np.float32(frac)
             noise += np.float32(1.0)
             depth *= noise
@@ -341,7 +425,7 @@ class DepthCamera(Sensor):
         return DepthFrame(float(t), depth, rgb)
 
     def close(self) -> None:
-        """Free the GL context (also done when the camera is garbage-collected)."""
+        """Free the renderer's MjrContext (the shared GL context stays for the next one)."""
         if self._renderer is not None:
             self._renderer.close()
         self._renderer = None

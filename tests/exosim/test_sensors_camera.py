@@ -239,3 +239,57 @@ def test_a_deferred_frame_renders_later_exactly_what_the_live_camera_saw():
         assert a.t == b.t
         np.testing.assert_array_equal(a.depth_m, b.depth_m)
         np.testing.assert_array_equal(a.rgb, b.rgb)
+
+
+def test_the_renderer_gives_mujoco_renderers_pixels_on_a_shared_gl_context():
+    def scene(root):
+        root.worldbody.add("geom", type="box", size=[0.3, 0.5, 0.15], pos=[2.0, 0.3, 0.15],
+                           rgba=[0.2, 0.8, 0.1, 1])  # fmt: skip
+        root.worldbody.add("geom", type="box", size=[0.2, 0.2, 0.6], pos=[3.0, -0.6, 0.6],
+                           rgba=[0.9, 0.1, 0.1, 1])  # fmt: skip
+
+    model, data, cam = world(scene, config=SensorConfig.ideal(rgb=True))
+    ours_depth = cam.render_depth(model, data)
+    ours_rgb = cam.render_rgb(model, data)
+    # the reference: mujoco.Renderer on the same scene, camera, options and flags
+    ref = mujoco.Renderer(model, S, S)
+    for f in ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX", "mjRND_HAZE", "mjRND_FOG"):
+        ref.scene.flags[getattr(mujoco.mjtRndFlag, f)] = 0
+    mv = mujoco.MjvCamera()
+    mv.type, mv.fixedcamid = mujoco.mjtCamera.mjCAMERA_FIXED, 0
+    cat = mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC
+    mujoco.mjv_updateScene(model, data, cam.option, None, mv, cat, ref.scene)
+    ref.enable_depth_rendering()
+    want_depth = ref.render()
+    ref.disable_depth_rendering()
+    want_rgb = ref.render()
+    ref.close()
+    np.testing.assert_array_equal(ours_depth, want_depth)
+    np.testing.assert_array_equal(ours_rgb, want_rgb)
+    # a second camera on another model shares the GL context, and renders its own scene
+    # before and after the first one is closed
+    model2, data2, cam2 = world(pitch_deg=20.0)
+    assert cam2._renderer._gl is cam._renderer._gl
+    d2 = cam2.render_depth(model2, data2)
+    cam.close()
+    np.testing.assert_array_equal(cam2.render_depth(model2, data2), d2)
+    assert not np.array_equal(d2, ours_depth)
+
+
+def test_a_frames_noise_does_not_depend_on_which_frames_were_rendered():
+    cfg = SensorConfig(depth_noise_frac=0.01)
+    frames = {}
+    for deferred in (False, True):
+        model, data, _ = world(config=cfg)
+        cam = DepthCamera("depth", "chest", cfg, deferred=deferred)
+        cam.reset(model, data, np.random.default_rng(9))
+        got = []
+        for i in range(1, 101):
+            got += cam.poll(model, data, i * 0.01)
+        frames[deferred] = got
+    live, pending = frames[False], frames[True]
+    assert len(live) == len(pending) == 15
+    # only the last deferred frame rendered: still the live camera's last frame, bit for bit
+    np.testing.assert_array_equal(pending[-1].resolve().depth_m, live[-1].depth_m)
+    # and every frame's noise is its own (a static scene: the frames differ by noise only)
+    assert not np.array_equal(live[0].depth_m, live[1].depth_m)
