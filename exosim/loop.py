@@ -260,8 +260,11 @@ class ExoAssist:
         if theta_d.shape != (100,):
             self.counts["forecast_bad_shape"] += 1
             return
-        leg.forecasts.append((t_mhe, theta_d))
-        leg.pending.append((t_now + self.latency_s, theta_d, t_mhe))
+        leg.forecasts.append((t_mhe, theta_d))  # scored as the forecaster made it
+        offered = repair_forecast_steps(theta_d, self.config.impedance.forecast_limits.max_step_deg)
+        if offered is not theta_d:
+            self.counts["forecast_step_repaired"] += 1
+        leg.pending.append((t_now + self.latency_s, offered, t_mhe))
 
     def _key_frame(self, t: float) -> np.ndarray | None:
         best = None
@@ -344,6 +347,38 @@ def oracle_stride_window(
 
 
 ORACLE_STEP_MARGIN = 0.9  # the oracle's steps stay this far inside the forecast guard's limit
+# A forecast whose steepest step is over the guard's limit by at most this factor is rate-
+# limited (zero phase) to STEP_REPAIR_MARGIN of the limit before the controller sees it,
+# instead of being rejected whole (the guard then holds the previous stride's trajectory).
+# SFTIK's stair-ascent forecasts reach 8.2-9.9 deg per 1/100 stride on some subjects (limit
+# 8): route.yaml seed 3, 2026-12-22, SFTIK tracking S05 5.72 -> 4.50 deg (SA 8.09 -> 5.03,
+# 4 forecasts rejected -> 0), S09 4.79 -> 4.17 (SA 6.24 -> 3.27), S08 unchanged (none over).
+# A forecast further over the limit is passed on as it is, and the guard rejects it.
+STEP_REPAIR_FACTOR = 1.25
+STEP_REPAIR_MARGIN = 0.95
+
+
+def repair_forecast_steps(forecast: np.ndarray, max_step_deg: float) -> np.ndarray:
+    """``forecast`` (100,) deg, or a new array rate-limited (zero phase,
+    :func:`exosim.gait.dynamics.rate_limit`) to ``STEP_REPAIR_MARGIN * max_step_deg`` when
+    its largest step exceeds ``max_step_deg`` by at most ``STEP_REPAIR_FACTOR`` (finite
+    values only; anything else is returned as it is, for the forecast guard to judge).
+
+    >>> f = np.r_[np.zeros(50), np.full(50, 9.0)]
+    >>> g = repair_forecast_steps(f, 8.0)
+    >>> g is f, float(np.abs(np.diff(g)).max()) <= 7.6 + 1e-9
+    (False, True)
+    >>> h = 2 * f  # a jump of 18 deg: left to the guard
+    >>> repair_forecast_steps(h, 8.0) is h
+    True
+    """
+    a = np.asarray(forecast, float)
+    if a.ndim != 1 or a.size < 2 or not np.all(np.isfinite(a)):
+        return forecast
+    step = float(np.max(np.abs(np.diff(a))))
+    if max_step_deg < step <= STEP_REPAIR_FACTOR * max_step_deg:
+        return rate_limit(a, 1.0, STEP_REPAIR_MARGIN * max_step_deg)
+    return forecast
 ORACLE_SNAP_S = 0.15  # the oracle stride's ends move to the intended thigh's minimum this near
 
 

@@ -268,3 +268,28 @@ def test_the_loop_runs_torch_on_one_thread_and_gives_the_count_back():
         assert torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(before)
+
+
+def test_a_forecast_a_little_over_the_guards_step_is_rate_limited_not_rejected():
+    from exosim.loop import STEP_REPAIR_FACTOR, STEP_REPAIR_MARGIN, repair_forecast_steps
+
+    limits = ImpedanceConfig().forecast_limits
+    lim = limits.max_step_deg
+    ph = np.linspace(0, 1, 100)
+    base = 20 * np.sin(2 * np.pi * ph)  # at most 1.3 deg per sample, flat near sample 25
+    for over in (1.05, 1.2):  # one step over the limit, inside the repair band
+        f = base.copy()
+        f[25:] += over * lim
+        assert check_forecast(f, limits) is not None  # the guard alone would reject it
+        g = repair_forecast_steps(f, lim)
+        assert check_forecast(g, limits) is None
+        assert np.max(np.abs(np.diff(g))) <= STEP_REPAIR_MARGIN * lim + 1e-9
+        far = np.r_[0:10, 40:100]  # away from the step, the forecast is kept
+        np.testing.assert_allclose(g[far], f[far], atol=1e-9)
+    f = base.copy()
+    f[25:] += 1.01 * STEP_REPAIR_FACTOR * lim  # beyond the band: for the guard to reject
+    assert repair_forecast_steps(f, lim) is f and check_forecast(f, limits) is not None
+    assert repair_forecast_steps(base, lim) is base  # within the limit: untouched
+    nan = base.copy()
+    nan[3] = np.nan
+    assert repair_forecast_steps(nan, lim) is nan
