@@ -347,12 +347,13 @@ def oracle_stride_window(
 
 
 ORACLE_STEP_MARGIN = 0.9  # the oracle's steps stay this far inside the forecast guard's limit
+ORACLE_SNAP_S = 0.15  # the oracle stride's ends move to the intended thigh's minimum this near
 # A forecast whose steepest step is over the guard's limit by at most this factor is rate-
 # limited (zero phase) to STEP_REPAIR_MARGIN of the limit before the controller sees it,
 # instead of being rejected whole (the guard then holds the previous stride's trajectory).
 # SFTIK's stair-ascent forecasts reach 8.2-9.9 deg per 1/100 stride on some subjects (limit
-# 8): route.yaml seed 3, 2026-12-22, SFTIK tracking S05 5.72 -> 4.50 deg (SA 8.09 -> 5.03,
-# 4 forecasts rejected -> 0), S09 4.79 -> 4.17 (SA 6.24 -> 3.27), S08 unchanged (none over).
+# 8): route.yaml seed 3, 2026-12-22, SFTIK tracking S05 5.72 -> 4.13 deg (SA 8.09 -> 3.60,
+# 4 forecasts rejected -> 0), S09 4.79 -> 4.17 (SA 6.24 -> 3.01), S08 unchanged (none over).
 # A forecast further over the limit is passed on as it is, and the guard rejects it.
 STEP_REPAIR_FACTOR = 1.25
 STEP_REPAIR_MARGIN = 0.95
@@ -379,7 +380,6 @@ def repair_forecast_steps(forecast: np.ndarray, max_step_deg: float) -> np.ndarr
     if max_step_deg < step <= STEP_REPAIR_FACTOR * max_step_deg:
         return rate_limit(a, 1.0, STEP_REPAIR_MARGIN * max_step_deg)
     return forecast
-ORACLE_SNAP_S = 0.15  # the oracle stride's ends move to the intended thigh's minimum this near
 
 
 def _intended_minimum(engine, side: str, t: float) -> float:

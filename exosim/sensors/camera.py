@@ -15,12 +15,14 @@ Depth
 ``depth_m`` is z-depth (distance along the optical axis, not ray length) in metres, float32,
 clipped to [0, max_depth_m] (5 m: beyond it and where nothing is hit it reads 5). The depth
 buffer is linearised into metric z-depth as ``mujoco.Renderer`` does (checked against an
-analytic plane and against ``mujoco.Renderer`` in the tests). The person's and the exo's geoms (``hidden_groups``) and
-every site, tendon and decoration are not drawn. Optional noise: each pixel times
-(1 + depth_noise_frac * N(0, 1)), before clipping. Optional RGB at the same rate.
+analytic plane and against ``mujoco.Renderer`` in the tests). The person's and the exo's
+geoms (``hidden_groups``) and every site, tendon and decoration are not drawn. Optional
+noise: each pixel times (1 + depth_noise_frac * N(0, 1)), before clipping. Optional RGB at
+the same rate.
 
-Cost: the cameras of a process share one GL context per image size (made once); depth rendering uses MuJoCo's segmentation mode
-(no lighting or textures) and shadows, reflections, skybox, haze and fog are off. A MuJoCo
+Cost: the cameras of a process share one GL context per image size (made once); depth
+rendering uses MuJoCo's segmentation mode (no lighting or textures) and shadows,
+reflections, skybox, haze and fog are off. A MuJoCo
 ``plane`` geom is drawn as a fine grid and costs a few ms per frame in software GL; build
 floors from boxes. See BENCHMARKS / the report for measured costs.
 """
@@ -126,8 +128,8 @@ def forward_camera_xyaxes(pitch_down_deg: float) -> tuple[float, ...]:
 
 
 # One offscreen GL context per image size, kept for the life of the process and shared by
-# every camera: making one costs about 0.15 s under Mesa's EGL (a fresh MjrContext in it
-# 0.2 s, in a reused one 0.08 s), and a dataset worker builds a new world for every unit.
+# every camera: a dataset worker builds a new world for every unit, and the renderer's
+# set-up there went 0.24 -> 0.10 s with the context reused (cProfile, Mesa's EGL).
 # (A forked child makes its own: a GL context does not survive a fork.)
 _GL_CONTEXTS: dict[tuple[int, int], object] = {}
 

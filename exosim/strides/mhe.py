@@ -60,12 +60,10 @@ On the physics walks of route.yaml S01..S10 (saved logs, online on the IMU):
 | with | 0.965 (0.907-1.000 per subject) | 0.955 | 0.924 |
 
 The maximum delay is 50 ms in both. It stays off because of the closed loop (route.yaml,
-S08 seed 3). It helps the oracle (tracking 3.74 -> 3.15 deg, transitions 4.83 -> 3.28),
-last-stride (7.13 -> 6.58), and SFTIK's phase (4.9 -> 4.5 %) and forecast RMSE (3.88 ->
-3.63). But three of SFTIK's stair-ascent forecasts then had steps of 8.6-17.6 deg, so the
-forecast guard (8 deg) rejected them, and its stair-ascent tracking went from 3.33 to
-8.08 deg. SFTIK was trained on offline-segmented strides, and its stair-ascent forecasts
-sit close to the guard's limit.
+seed 3; docs/closed_loop.md). It helps the oracle (S08 tracking 3.74 -> 3.15 deg) and
+last-stride (7.13 -> 6.58), and, with the loop's forecast step repair, SFTIK on S08, S09
+and S02 (3.91 -> 3.45, 4.17 -> 3.86, 3.61 -> 3.37), but S05's stair descent goes 4.23 ->
+6.25 deg.
 
 Confirmation delay (reported per event as ``MheEvent.delay_s``, from the candidate
 sample to the confirming sample): near its minimum a thigh angle is a parabola of curvature

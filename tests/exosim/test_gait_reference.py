@@ -337,10 +337,10 @@ def test_lift_envelope_is_the_max_of_each_deficits_bump():
     """The batched envelope against the definition, written out point by point: every
     sample with a deficit d_j at u_j raises the lift to d_j * smoothstep(1 - |u - u_j| / w),
     then the light smoothing and the end window."""
-    from scipy.ndimage import gaussian_filter1d
-
     from exosim.gait.ik import smoothstep
     from exosim.gait.reference import _lift_envelope
+
+    from scipy.ndimage import gaussian_filter1d
 
     rng = np.random.default_rng(3)
     u = np.linspace(0.0, 1.0, 83)
