@@ -195,6 +195,11 @@ class _OffscreenRenderer:
         if self._ctx is None:
             raise RuntimeError("render after close")
         self._gl.make_current()
+        # The framebuffer binding is state of the GL context, which every camera of this
+        # process shares: bind this context's own offscreen buffer before each frame. (Without
+        # it, with two cameras open, each drew into the other's buffer and read back its own
+        # previous frame; mujoco.Renderer has a GL context per renderer and need not.)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
         mujoco.mjr_render(self._rect, self.scene, self._ctx)
         mujoco.mjr_readPixels(rgb, depth, self._rect, self._ctx)
         out = rgb if rgb is not None else depth

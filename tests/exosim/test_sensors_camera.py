@@ -271,6 +271,10 @@ def test_the_renderer_gives_mujoco_renderers_pixels_on_a_shared_gl_context():
     model2, data2, cam2 = world(pitch_deg=20.0)
     assert cam2._renderer._gl is cam._renderer._gl
     d2 = cam2.render_depth(model2, data2)
+    # both open, frames interleaved: each camera still sees its own scene, of this instant
+    for _ in range(2):
+        np.testing.assert_array_equal(cam.render_depth(model, data), want_depth)
+        np.testing.assert_array_equal(cam2.render_depth(model2, data2), d2)
     cam.close()
     np.testing.assert_array_equal(cam2.render_depth(model2, data2), d2)
     assert not np.array_equal(d2, ours_depth)
