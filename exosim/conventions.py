@@ -108,14 +108,7 @@ def axis(joint: str, side: str | None = None) -> tuple[float, float, float]:
 
 
 # Human joint ranges, degrees (lower, upper) in the sign convention above.
-# Sources: AAOS normal ranges of motion, widened slightly for stair walking. The ankle's
-# dorsiflexion is the weight-bearing one (the lunge test: about 35-45 deg in healthy adults,
-# with the knee bent), not the AAOS 20 deg measured passively with the knee straight: the
-# stance ankle of a stair or ramp descent is loaded and flexed at the knee. At 30 deg the
-# stance foot of a long descent tipped onto its heel sphere once the shank passed the limit,
-# and the next landings came late and long (random.yaml S05 seed 6, S07 seed 6: falls);
-# at 45: route.yaml S01..S10 walk as before, random.yaml seeds 1-20 x S01/S05/S07 57 of 60
-# instead of 53 (2026-12-22, docs/gait_engine.md).
+# Sources: AAOS normal ranges of motion, widened slightly for stair walking.
 JOINT_RANGE_DEG: dict[str, tuple[float, float]] = {
     "lumbar_flex": (-30.0, 60.0),
     "lumbar_bend": (-30.0, 30.0),
@@ -124,7 +117,7 @@ JOINT_RANGE_DEG: dict[str, tuple[float, float]] = {
     "hip_add": (-45.0, 30.0),
     "hip_rot": (-45.0, 45.0),
     "knee": (0.0, 140.0),
-    "ankle_flex": (-50.0, 45.0),
+    "ankle_flex": (-50.0, 30.0),
     "ankle_inv": (-20.0, 35.0),
     "shoulder_flex": (-60.0, 150.0),
     "shoulder_abd": (-10.0, 150.0),

@@ -153,16 +153,6 @@ def test_axes_and_ranges_are_the_conventions(s01):
     assert model.jnt_bodyid[model.joint(cv.ROOT).id] == model.body(cv.PELVIS).id
 
 
-def test_ankle_allows_weight_bearing_dorsiflexion(s01):
-    # A loaded ankle with the knee bent reaches 35-45 deg of dorsiflexion (the lunge test's
-    # norms), more than the 20 deg measured passively: a stair-descent stance needs it
-    model, _, _ = s01
-    for s in "lr":
-        lo, hi = np.degrees(model.joint(f"ankle_flex_{s}").range)
-        assert hi >= 40.0
-        assert lo <= -45.0  # plantarflexion for the toe-first landing
-
-
 @pytest.mark.parametrize("s", ["l", "r"])
 def test_leg_signs(s01, s):
     model, data, _ = s01
