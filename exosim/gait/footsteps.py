@@ -247,8 +247,7 @@ def nominal_step(
 
 # --- foot placement on a tread ----------------------------------------------------------------
 def place_on_tread(
-    geo: LegGeometry, x_back: float, x_front: float, ascent: bool, margin: float = EDGE_MARGIN_M,
-    toe_rule: bool = True,
+    geo: LegGeometry, x_back: float, x_front: float, ascent: bool, margin: float = EDGE_MARGIN_M
 ) -> float:
     """Reference-point x of a foot on the tread ``[x_back, x_front]`` (walking +x), m.
 
@@ -274,24 +273,14 @@ def place_on_tread(
         viol += np.maximum(0, toe - (x_front - TOE_RISER_GAP_M))
         viol += np.maximum(0, margin - np.abs(heel - x_back))
         pref = x_front - ASCENT_TOE_GAP_M + r - geo.toe_fwd
-    elif toe_rule:
+    else:
         viol += np.maximum(0, x_back + RISER_GAP_M - heel)
         viol += np.maximum(0, margin - np.abs(toe - x_front))
         pref = x_back + DESCENT_HEEL_GAP_M - r + geo.heel_back
-    else:  # the ball carries the landing: it keeps its margin, the foot as far back as it may
-        viol += np.maximum(0, x_back + RISER_GAP_M - heel)
-        pref = x_back + RISER_GAP_M - r + geo.heel_back
     cost = viol * 1e3 + np.abs(cands - pref)
     k = int(np.argmin(cost))
     if viol[k] > 0 and margin > 0.0305:  # too tight for this foot: accept the 3 cm minimum
-        return place_on_tread(geo, x_back, x_front, ascent, 0.0305, toe_rule)
-    if viol[k] > 0 and not ascent and toe_rule:
-        # A foot too long for the tread to keep its toe contact 3 cm clear of the nosing
-        # (on it or over it) and its ball 3 cm behind it: the toe contact gives way, it
-        # sits on the tread near the nosing. Keeping the toe rule put S01's ball 2.3 cm from
-        # the nosing of a 0.275 m tread (the foot pushed forward until its toe overhung),
-        # and a landing 6 cm long put the ball over the edge (random.yaml seed 1, a fall).
-        return place_on_tread(geo, x_back, x_front, ascent, EDGE_MARGIN_M, toe_rule=False)
+        return place_on_tread(geo, x_back, x_front, ascent, 0.0305)
     return float(cands[k])
 
 

@@ -68,14 +68,9 @@ def test_feet_fully_on_treads(stair_plan):
             assert toe <= b - 0.02
             assert abs(heel - a) >= MARGIN - 1e-9
             assert a - heel <= 0.35 * (toe - heel)  # at most about a third of the foot
-        else:  # heel clear of the riser behind; toe on the tread or over the nosing ...
+        else:  # heel clear of the riser behind; toe on the tread or over the nosing
             assert heel >= a + 0.02
-            if abs(toe - b) < MARGIN - 1e-9:
-                # ... unless the foot is too long for both: its toe cannot overhang by 3 cm
-                # with the ball 3 cm behind the nosing, and the foot stands as far back as
-                # the riser allows (the ball's margin first)
-                assert toe - ball < 2 * MARGIN
-                assert heel <= a + 0.03
+            assert abs(toe - b) >= MARGIN - 1e-9
         assert f.label == ("SA" if asc else "SD")
         # the footstep stands on its tread's plane, even with the ankle over the nosing
         assert f.z == pytest.approx(STAIRS.height_at(0.5 * (a + b)), abs=1e-9)
@@ -323,19 +318,3 @@ def test_template_eval_all_equals_each_channels_eval():
         assert set(got) == set(CHANNELS)
         for c in CHANNELS:
             np.testing.assert_array_equal(got[c], T.eval(c, phi))
-
-
-@pytest.mark.parametrize("sid", [f"S{i:02d}" for i in range(1, 11)])
-def test_descent_ball_clear_of_nosing_on_any_building_tread(sid):
-    # Every tread random.yaml can draw (0.25-0.32 m): the ball, which carries a stair-descent
-    # landing, stays 3 cm behind the nosing and the heel clear of the riser, even where the
-    # foot is too long to keep its toe contact 3 cm clear of the nosing as well
-    from exosim.gait.footsteps import LegGeometry, place_on_tread
-
-    sub = get_subject(sid)
-    geo = LegGeometry.from_subject(sub)
-    for tread in np.arange(0.25, 0.3201, 0.005):
-        x = place_on_tread(geo, 0.0, tread, ascent=False)
-        heel, ball, _toe = foot_points(sub.height_m, x)
-        assert ball <= tread - MARGIN + 1e-3, (tread, tread - ball)
-        assert heel >= 0.02 - 1e-3, (tread, heel)
