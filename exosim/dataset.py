@@ -15,7 +15,10 @@ default sensors; the driver (``scripted`` today, ``gait`` once the gait engine e
 them until the pelvis is ``STOP_BEFORE_END_M`` before the end of the route's end apron, the
 driver says ``done`` (one that sets ``fell`` loses the strides ending within
 ``FALL_MARGIN_S`` of the fall), the subject's quota is met, or ``max_run_s`` passes. A run
-may hold no stride at all (an early fall); the manifest shows it. The MHEs come
+may hold no stride at all (an early fall). How each run ended is kept beside the layout in
+``OUT/.runs/Sxx-rr.json`` and listed in the manifest's ``units`` (``run``: ``fell``,
+``sim_s``, ``end_x_m``, ``route_end_x_m``), so a job's falls can be counted and compared between
+code versions without walking again. The MHEs come
 from ``config.segmentation`` (offline zero-phase by default) of the on-board thigh angles;
 samples are cut by :func:`exosim.strides.samples.assemble_samples`; the label of a stride
 is the driver's ``stride_label(t_start, t_end, side)`` if it has one, else the route's label
@@ -59,6 +62,7 @@ DRIVERS = ("scripted", "gait")
 NON_LEVEL = ("SA", "SD", "RA", "RD")
 STOP_BEFORE_END_M = 1.0  # stop this far before the end of the end apron (m, pelvis x)
 PARTIAL_DIR = ".partial"
+RUNS_DIR = ".runs"  # how each unit's run ended (fell, simulated seconds), beside the layout
 MANIFEST = "manifest.json"
 MANIFEST_VERSION = 1
 SCRIPTED_STRIDE_M = 0.9  # scripted motion: carried forward this far per stride
@@ -243,6 +247,7 @@ class UnitResult:
     counts: dict[str, int] = field(default_factory=dict)
     sim_s: float = 0.0
     skipped: bool = False
+    fell: bool = False
 
     @property
     def strides(self) -> int:
@@ -250,8 +255,9 @@ class UnitResult:
 
 
 def simulate_unit(config: DatasetConfig, unit: Unit):
-    """Run the unit's world; return (samples, recorder). Samples are truncated to the quota
-    (the first ones by end time, both sides together)."""
+    """Run the unit's world; return (samples, recorder, outcome). Samples are truncated to
+    the quota (the first ones by end time, both sides together); ``outcome`` says how the
+    run ended: ``fell`` (the driver's), ``sim_s``, ``end_x_m`` (pelvis), ``route_end_x_m``."""
     from exosim.config import SensorConfig
     from exosim.scenario import Scenario
     from exosim.strides import OnlineMheDetector
@@ -298,7 +304,13 @@ def simulate_unit(config: DatasetConfig, unit: Unit):
         rec.resolve(k for s in samples for k in (s.frame_prev, s.frame_next))
     finally:
         world.close()
-    return samples, rec
+    outcome = {
+        "fell": bool(getattr(driver, "fell", False)),
+        "sim_s": round(float(rec.tick_t[-1]), 3) if rec.tick_t else 0.0,
+        "end_x_m": round(float(rec.pelvis_x[-1]), 3) if rec.pelvis_x else 0.0,
+        "route_end_x_m": round(float(route.x_max), 3),
+    }
+    return samples, rec, outcome
 
 
 def _unit_samples(config: DatasetConfig, unit: Unit, route, driver, rec, mhe) -> list:
@@ -363,10 +375,22 @@ def write_unit(root: Path, unit: Unit, samples, rec) -> dict[str, int]:
 
 
 def run_unit(config: DatasetConfig, unit: Unit, root: str) -> UnitResult:
-    """Simulate and write one unit (a worker's job; builds its own World and renderer)."""
-    samples, rec = simulate_unit(config, unit)
+    """Simulate and write one unit (a worker's job; builds its own World and renderer).
+    The run's outcome is written (atomically) before the unit is renamed into place, so a
+    finished unit always has it."""
+    samples, rec, outcome = simulate_unit(config, unit)
+    write_json(Path(root) / RUNS_DIR / f"{unit.key}.json", outcome)
     counts = write_unit(Path(root), unit, samples, rec)
-    return UnitResult(unit, counts, sim_s=rec.tick_t[-1] if rec.tick_t else 0.0)
+    return UnitResult(unit, counts, sim_s=outcome["sim_s"], fell=outcome["fell"])
+
+
+def unit_outcome(root: Path, unit: Unit) -> dict | None:
+    """How ``unit``'s run ended (:func:`simulate_unit`), or None when it was not recorded
+    (a dataset written before the outcomes were kept)."""
+    import json
+
+    p = Path(root) / RUNS_DIR / f"{unit.key}.json"
+    return json.loads(p.read_text()) if p.is_file() else None
 
 
 def unit_done(root: Path, unit: Unit) -> bool:
@@ -491,7 +515,8 @@ def build_manifest(root: Path, config: DatasetConfig) -> dict:
                 by_terrain[lab][side] += 1
             transitions += sum(a != b for a, b in zip(labels, labels[1:], strict=False))
             uc[side] = dict(sorted(Counter(labels).items()))
-        by_unit[u.relpath] = {"seeds": unit_seeds(config.seed, u), "quota": u.quota, **uc}
+        by_unit[u.relpath] = {"seeds": unit_seeds(config.seed, u), "quota": u.quota, **uc,
+                              "run": unit_outcome(root, u)}  # fmt: skip
     for per in by_subject.values():
         per["total"] = sum(per[s] for s in SIDES)
     files = {
@@ -511,6 +536,7 @@ def build_manifest(root: Path, config: DatasetConfig) -> dict:
             "by_subject": by_subject,
             "by_terrain": by_terrain,
             "transitions": transitions,
+            "runs_fell": sorted(k for k, v in by_unit.items() if (v["run"] or {}).get("fell")),
         },
         "units": by_unit,
         "files": files,

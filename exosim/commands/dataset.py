@@ -80,7 +80,15 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"this job: {len(done)} runs, {report.new_strides} strides in {report.wall_s:.1f} s "
         f"({report.strides_per_s:.1f} strides/s, {args.workers} workers); "
-        f"{len(report.results) - len(done)} runs already there",
+        f"{len(report.results) - len(done)} runs already there; "
+        f"{len(c['runs_fell'])} runs of the dataset fell{_listing(c['runs_fell'])}",
         file=sys.stderr,
     )
     return 0
+
+
+def _listing(units: list[str], most: int = 8) -> str:
+    if not units:
+        return ""
+    more = f", +{len(units) - most}" if len(units) > most else ""
+    return " (" + ", ".join(units[:most]) + more + ")"

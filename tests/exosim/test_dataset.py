@@ -15,6 +15,7 @@ from pathlib import Path
 from exosim.cli import main
 from exosim.dataset import (
     NON_LEVEL,
+    STOP_BEFORE_END_M,
     DatasetConfig,
     Unit,
     _kind_route,
@@ -182,13 +183,48 @@ def test_manifest_counts_equal_csv_rows_and_checksums_match(tiny):
         assert m["counts"]["by_terrain"]["LW"][side] == sum(r[2] == "LG" for r in rows)
         total += len(rows)
     assert m["counts"]["total"] == total and m["complete"] is True
-    files = [p for p in tiny.rglob("*") if p.is_file() and ".forecaster-cache" not in p.parts]
+    beside = {".forecaster-cache", ".runs"}  # the reader's cache, the runs' outcomes
+    files = [p for p in tiny.rglob("*") if p.is_file() and not beside & set(p.parts)]
     listed = {k for k in m["files"]}
     assert listed == {p.relative_to(tiny).as_posix() for p in files} - {"manifest.json"}
     for rel, digest in m["files"].items():
         assert hashlib.sha256((tiny / rel).read_bytes()).hexdigest() == digest
     assert set(m["units"]) == {"S02/01", "S02/02"}
     assert m["units"]["S02/01"]["seeds"] == unit_seeds(5, Unit("S02", 1))
+    # how each run ended: walked to the stop point, STOP_BEFORE_END_M before the route's end
+    assert m["counts"]["runs_fell"] == []
+    for run in m["units"].values():
+        out = run["run"]
+        assert out["fell"] is False and out["sim_s"] > 5.0
+        assert out["end_x_m"] == pytest.approx(out["route_end_x_m"] - STOP_BEFORE_END_M, abs=0.05)
+
+
+def test_a_run_that_falls_is_recorded_and_loses_the_strides_into_the_fall(tiny, tmp_path,
+                                                                          monkeypatch):
+    from exosim import dataset as ds
+    from exosim.scripted import ScriptedDriver
+
+    walked = _manifest(tiny)["units"]["S02/01"]
+    t_fall = round(0.6 * walked["run"]["sim_s"], 1)
+
+    class Falls(ScriptedDriver):  # "falls" at t_fall: the dataset must say so and cut there
+        fell = done = False
+
+        def apply(self, world, t):
+            super().apply(world, t)
+            if t >= t_fall:
+                self.fell = self.done = True
+
+    made = ds.make_driver
+    monkeypatch.setattr(ds, "make_driver", lambda name, rng: Falls(made(name, rng).motion))
+    export(DatasetConfig(subjects=("S02",), **TINY), tmp_path, workers=1, progress=False)
+    m = _manifest(tmp_path)
+    out = m["units"]["S02/01"]["run"]
+    assert out["fell"] is True and out["sim_s"] == pytest.approx(t_fall, abs=0.05)
+    assert "S02/01" in m["counts"]["runs_fell"]
+    # fewer strides than the same run walked to the end
+    n = lambda u: sum(sum(u[s].values()) for s in ("left", "right"))  # noqa: E731
+    assert 0 < n(m["units"]["S02/01"]) < n(walked)
 
 
 def test_same_seed_same_files_and_resume_skips_finished_units(tiny, tmp_path):
@@ -196,6 +232,8 @@ def test_same_seed_same_files_and_resume_skips_finished_units(tiny, tmp_path):
     cfg = DatasetConfig(subjects=("S02",), **TINY)
     (tmp_path / "S02").mkdir()
     os.rename(_copy_tree(tiny / "S02" / "01", tmp_path / "stash"), tmp_path / "S02" / "01")
+    _copy_tree(tiny / ".runs", tmp_path / ".runs")  # its outcome, written before the rename
+    (tmp_path / ".runs" / "S02-02.json").unlink()
     junk = tmp_path / ".partial" / "S02-02"
     junk.mkdir(parents=True)
     (junk / "meta_left.csv").write_text("garbage")
