@@ -17,8 +17,8 @@ driver says ``done`` (one that sets ``fell`` loses the strides ending within
 ``FALL_MARGIN_S`` of the fall), the subject's quota is met, or ``max_run_s`` passes. A run
 may hold no stride at all (an early fall). How each run ended is kept beside the layout in
 ``OUT/.runs/Sxx-rr.json`` and listed in the manifest's ``units`` (``run``: ``fell``,
-``sim_s``, ``end_x_m``, ``route_end_x_m``), so a job's falls can be counted and compared between
-code versions without walking again. The MHEs come
+``sim_s``, ``end_x_m``, ``route_end_x_m``), so a job's falls can be counted and compared
+between code versions without walking again. The MHEs come
 from ``config.segmentation`` (offline zero-phase by default) of the on-board thigh angles;
 samples are cut by :func:`exosim.strides.samples.assemble_samples`; the label of a stride
 is the driver's ``stride_label(t_start, t_end, side)`` if it has one, else the route's label
@@ -37,6 +37,7 @@ the end of every job.
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import os
 import shutil
@@ -247,7 +248,6 @@ class UnitResult:
     counts: dict[str, int] = field(default_factory=dict)
     sim_s: float = 0.0
     skipped: bool = False
-    fell: bool = False
 
     @property
     def strides(self) -> int:
@@ -381,14 +381,12 @@ def run_unit(config: DatasetConfig, unit: Unit, root: str) -> UnitResult:
     samples, rec, outcome = simulate_unit(config, unit)
     write_json(Path(root) / RUNS_DIR / f"{unit.key}.json", outcome)
     counts = write_unit(Path(root), unit, samples, rec)
-    return UnitResult(unit, counts, sim_s=outcome["sim_s"], fell=outcome["fell"])
+    return UnitResult(unit, counts, sim_s=outcome["sim_s"])
 
 
 def unit_outcome(root: Path, unit: Unit) -> dict | None:
     """How ``unit``'s run ended (:func:`simulate_unit`), or None when it was not recorded
     (a dataset written before the outcomes were kept)."""
-    import json
-
     p = Path(root) / RUNS_DIR / f"{unit.key}.json"
     return json.loads(p.read_text()) if p.is_file() else None
 
