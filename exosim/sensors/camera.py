@@ -159,7 +159,18 @@ class _OffscreenRenderer:
         self._rect = mujoco.MjrRect(0, 0, size, size)
         self._gl = _shared_gl_context(size)
         self._gl.make_current()
-        self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
+        # The offscreen buffer is this camera's own, allocated at the image size: MjrContext
+        # sizes it from the model's <visual><global offwidth/offheight> (640 x 480 by
+        # default), and each frame clears all of it, so a 224 x 224 frame took 4.1 ms under
+        # Mesa's software GL instead of 1.9 ms (same pixels, tested). The model's values are
+        # put back for any other renderer of it.
+        vis = model.vis.global_
+        saved = (vis.offwidth, vis.offheight)
+        vis.offwidth, vis.offheight = size, size
+        try:
+            self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
+        finally:
+            vis.offwidth, vis.offheight = saved
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
         self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
 
@@ -214,11 +225,6 @@ class _OffscreenRenderer:
 
 def _make_renderer(model: mujoco.MjModel, size: int) -> _OffscreenRenderer:
     """A size x size offscreen renderer, with a useful message when no GL context can be made."""
-    if model.vis.global_.offwidth < size or model.vis.global_.offheight < size:
-        raise ValueError(
-            f"offscreen buffer {model.vis.global_.offwidth}x{model.vis.global_.offheight} is "
-            f"smaller than the {size}x{size} camera image (<visual><global offwidth=...>)"
-        )
     try:
         return _OffscreenRenderer(model, size)
     except Exception as err:  # mujoco.FatalError, GLFW errors without a display, ...

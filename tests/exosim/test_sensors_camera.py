@@ -249,6 +249,9 @@ def test_the_renderer_gives_mujoco_renderers_pixels_on_a_shared_gl_context():
                            rgba=[0.9, 0.1, 0.1, 1])  # fmt: skip
 
     model, data, cam = world(scene, config=SensorConfig.ideal(rgb=True))
+    # our renderer's offscreen buffer is image-sized; the model keeps its own (640 x 480,
+    # MuJoCo's default), which mujoco.Renderer below draws into
+    assert (model.vis.global_.offwidth, model.vis.global_.offheight) == (640, 480)
     ours_depth = cam.render_depth(model, data)
     ours_rgb = cam.render_rgb(model, data)
     # the reference: mujoco.Renderer on the same scene, camera, options and flags
