@@ -173,6 +173,8 @@ class _OffscreenRenderer:
             vis.offwidth, vis.offheight = saved
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
         self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+        self._zbuf = np.empty((size, size), np.float32)  # the depth buffer as read back
+        self._z64 = np.empty((size, size), np.float64)  # its linearisation
 
     def render_depth(self) -> np.ndarray:
         """(S, S) float32 z-depth, m, of the scene (drawn flat: segmentation colours)."""
@@ -181,28 +183,33 @@ class _OffscreenRenderer:
         flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
         flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
         try:
-            buf = self._draw(None, np.empty((self.size, self.size), np.float32))
+            buf = self._draw(None, self._zbuf, flip=False)
         finally:
             np.copyto(flags, saved)
         # the [0, 1] depth buffer (far plane at 0) to metric z-depth, in float32 constants
-        # and float64 arithmetic, as mujoco.Renderer does
+        # and float64 arithmetic, as mujoco.Renderer does. In place, in buffers kept from
+        # frame to frame: a 224 x 224 float64 temporary is fresh zeroed pages from the OS at
+        # every allocation, and the allocating expressions cost 0.6 ms a frame instead of
+        # 0.07 (same floats).
         extent = self.model.stat.extent
         near = np.float32(self.model.vis.map.znear * extent)
         far = np.float32(self.model.vis.map.zfar * extent)
-        z = buf.astype(np.float64)
+        z = self._z64
         if self.scene.camera[0].orthographic:
-            z = far - z * (far - near)
+            np.multiply(buf, far - near, out=z, dtype=np.float64)
+            np.subtract(far, z, out=z)
         else:
             c = np.float32(-0.5) * (-(far + near) / (far - near)) - np.float32(0.5)
             d = np.float32(-0.5) * (-(np.float32(2) * far * near) / (far - near))
-            z = d / (z + c)
-        return z.astype(np.float32)
+            np.add(buf, c, out=z, dtype=np.float64)
+            np.divide(d, z, out=z)
+        return z[::-1].astype(np.float32)  # GL's row 0 is the bottom
 
     def render_rgb(self) -> np.ndarray:
         """(S, S, 3) uint8 colour image of the scene."""
         return self._draw(np.empty((self.size, self.size, 3), np.uint8), None)
 
-    def _draw(self, rgb, depth):
+    def _draw(self, rgb, depth, flip: bool = True):
         if self._ctx is None:
             raise RuntimeError("render after close")
         self._gl.make_current()
@@ -214,7 +221,7 @@ class _OffscreenRenderer:
         mujoco.mjr_render(self._rect, self.scene, self._ctx)
         mujoco.mjr_readPixels(rgb, depth, self._rect, self._ctx)
         out = rgb if rgb is not None else depth
-        return np.ascontiguousarray(out[::-1])  # GL's row 0 is the bottom
+        return np.ascontiguousarray(out[::-1]) if flip else out  # GL's row 0 is the bottom
 
     def close(self) -> None:
         if self._ctx is not None:
