@@ -10,12 +10,18 @@ image size. The target is the ensuing stride's thigh angle in the same sin-mappe
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
-import torch.nn.functional as F
 
 from forecaster.errors import InputError
+
+if TYPE_CHECKING:
+    import torch
+
+# torch is imported inside the two functions that use it: the dataset writer (through
+# forecaster.data) needs only this module's constants, and its worker processes would
+# otherwise each pay torch's 1.5-3.5 s import.
 
 STRIDE_SAMPLES = 100  # samples per stride after resampling (the paper's 100 per gait cycle)
 IMU_NAMES = ("Left", "Right", "Back")  # thigh IMU left, thigh IMU right, pelvis IMU
@@ -61,6 +67,8 @@ def unit_to_angle(unit: np.ndarray | float) -> np.ndarray:
 
 def unit_to_angle_torch(unit: torch.Tensor) -> torch.Tensor:
     """``unit_to_angle`` on tensors (kept to ops that export to ONNX)."""
+    import torch
+
     return torch.asin(torch.clamp(2.0 * unit - 1.0, -1.0, 1.0)) * (180.0 / np.pi)
 
 
@@ -115,6 +123,9 @@ def resize_image(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
         raise InputError(f"an image must be (H, W) or (H, W, C), got shape {a.shape}")
     if tuple(a.shape[:2]) == tuple(size):
         return a.copy()
+    import torch
+    import torch.nn.functional as F
+
     t = torch.from_numpy(np.ascontiguousarray(a))
     t = t[None, None] if a.ndim == 2 else t.permute(2, 0, 1)[None]
     r = F.interpolate(t, size=tuple(size), mode="bilinear", align_corners=False)[0]

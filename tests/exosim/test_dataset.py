@@ -199,8 +199,9 @@ def test_manifest_counts_equal_csv_rows_and_checksums_match(tiny):
         assert out["end_x_m"] == pytest.approx(out["route_end_x_m"] - STOP_BEFORE_END_M, abs=0.05)
 
 
-def test_a_run_that_falls_is_recorded_and_loses_the_strides_into_the_fall(tiny, tmp_path,
-                                                                          monkeypatch):
+def test_a_run_that_falls_is_recorded_and_loses_the_strides_into_the_fall(
+    tiny, tmp_path, monkeypatch
+):
     from exosim import dataset as ds
     from exosim.scripted import ScriptedDriver
 

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+from exosim.io import write_json, write_npz
+
 import numpy as np
 import pytest
-
-from exosim.io import write_json, write_npz
 
 
 def test_write_npz_round_trips_every_dtype_bit_for_bit(tmp_path):
