@@ -258,6 +258,11 @@ class World:
         self._exo_ids = np.array(
             [self.handles.exo_motor[s] for s in cv.SIDES if s in self.handles.exo_motor], dtype=int
         )
+        if self.exo_config is not None:  # _exo_state's addresses, [left, right]
+            h = self.handles
+            self._exo_q = np.array([h.exo_hip_qpos[s] for s in cv.SIDES], dtype=int)
+            self._exo_v = np.array([h.exo_hip_dof[s] for s in cv.SIDES], dtype=int)
+            self._cuff_ids = [h.cuff_eq[s] for s in cv.SIDES]
 
     # --- lifecycle ----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None) -> Observation:
@@ -317,13 +322,22 @@ class World:
     def _exo_state(self) -> ExoState | None:
         if self.exo_config is None:
             return None
-        h, d = self.handles, self.data
+        d = self.data
+        # Read once per control tick: addresses resolved at construction, and the two cuffs'
+        # rows found in one pass over the equality rows (the values of Handles.cuff_force).
+        efc_id = d.efc_id[: d.ne]
+        efc_force = d.efc_force
+        cuff = np.zeros((2, 3))
+        for k, eq in enumerate(self._cuff_ids):
+            rows = np.flatnonzero(efc_id == eq)
+            if rows.size:
+                cuff[k] = -efc_force[rows]
         return ExoState(
             t=float(d.time),
-            angle_rad=np.array([d.qpos[h.exo_hip_qpos[s]] for s in cv.SIDES]),
-            velocity_rad_s=np.array([d.qvel[h.exo_hip_dof[s]] for s in cv.SIDES]),
-            torque_nm=d.actuator_force[self._exo_ids].copy(),
-            cuff_force_n=np.stack([h.cuff_force(d, s) for s in cv.SIDES]),
+            angle_rad=d.qpos[self._exo_q],
+            velocity_rad_s=d.qvel[self._exo_v],
+            torque_nm=d.actuator_force[self._exo_ids],
+            cuff_force_n=cuff,
         )
 
     def close(self) -> None:

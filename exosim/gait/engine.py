@@ -369,7 +369,7 @@ class GaitEngine:
         dq = np.zeros(len(self.kp))
         for k_side in range(2):
             shift = self._placement(k_side, tau, cp)
-            if np.any(shift != 0.0):
+            if shift[0] != 0.0 or shift[1] != 0.0 or shift[2] != 0.0:  # np.any: 10x the cost
                 off = bal.leg_offset(m, d, self.adr.foot_body[k_side], self._leg_dof[k_side],
                                      shift, jac_buf=self._leg_jac)  # fmt: skip
                 dq[self._leg_j[k_side]] = off
