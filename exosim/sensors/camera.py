@@ -246,6 +246,54 @@ def _make_renderer(model: mujoco.MjModel, size: int) -> _OffscreenRenderer:
 
 
 @dataclass(frozen=True, eq=False)
+class _Frustum:
+    """The view frustum of a fixed perspective camera, in its own frame (MuJoCo's: x right,
+    y up, looking along -z), to leave out of a frame the geoms it cannot see.
+
+    Why: under Mesa's software GL each geom drawn costs 10-20 us whether or not any of it
+    lands in the image (57 terrain boxes on route.yaml: 1.1 ms a frame, 0.5 with the dozen
+    in view). A geom is left out only if its bounding sphere (``geom_rbound``, grown by
+    ``margin``) lies wholly outside one of the six planes; planes (``rbound`` 0) are always
+    drawn. What is left out puts no fragment in the image, and the rest are drawn in the
+    same order, so every depth value is the one the full scene gives (tested)."""
+
+    near: float
+    far: float
+    x_lo: float  # the image's edges at unit distance in front of the camera
+    x_hi: float
+    y_lo: float
+    y_hi: float
+    rbound: np.ndarray  # (ngeom,) bounding radius, m; inf = never left out
+    margin: float = 0.02
+
+    @classmethod
+    def of(cls, gl_cam, model: mujoco.MjModel) -> _Frustum | None:
+        """From a scene's camera (``MjvScene.camera[0]`` after ``mjv_updateScene``); None for
+        an orthographic one (never culled)."""
+        if gl_cam.orthographic:
+            return None
+        n = float(gl_cam.frustum_near)
+        c, w = float(gl_cam.frustum_center), float(gl_cam.frustum_width)
+        rb = np.asarray(model.geom_rbound, float).copy()
+        rb[rb <= 0] = np.inf  # planes and anything unbounded
+        return cls(n, float(gl_cam.frustum_far), (c - w) / n, (c + w) / n,
+                   float(gl_cam.frustum_bottom) / n, float(gl_cam.frustum_top) / n, rb)  # fmt: skip
+
+    def outside(self, cam_pos: np.ndarray, cam_mat: np.ndarray, geom_pos: np.ndarray):
+        """(ngeom,) bool: geoms wholly outside the frustum of a camera at ``cam_pos`` (3,)
+        with orientation ``cam_mat`` (9,) row-major (MuJoCo's cam_xmat)."""
+        p = (geom_pos - cam_pos) @ cam_mat.reshape(3, 3)  # camera-frame coordinates
+        x, y, depth = p[:, 0], p[:, 1], -p[:, 2]
+        r = self.rbound + self.margin
+        out = (depth < self.near - r) | (depth > self.far + r)
+        for lo, hi, u in ((self.x_lo, self.x_hi, x), (self.y_lo, self.y_hi, y)):
+            # signed distances outside the side planes u = lo * depth and u = hi * depth
+            out |= (u - hi * depth) / math.sqrt(1 + hi * hi) > r
+            out |= (lo * depth - u) / math.sqrt(1 + lo * lo) > r
+        return out
+
+
+@dataclass(frozen=True, eq=False)
 class DepthFrame:
     """One camera frame measured at simulation time ``t``, s (see ``exosim.sensors.base``)."""
 
@@ -338,6 +386,7 @@ class DepthCamera(Sensor):
         self._scratch_model: mujoco.MjModel | None = None
         self._renderer: _OffscreenRenderer | None = None
         self._renderer_model: mujoco.MjModel | None = None
+        self._frustum: _Frustum | None = None
         self.option = mujoco.MjvOption()
         self.option.geomgroup[:] = 1
         for g in self.hidden_groups:
@@ -373,6 +422,7 @@ class DepthCamera(Sensor):
                 "mjRND_FOG",
             ):
                 flags[getattr(mujoco.mjtRndFlag, f)] = 0
+        self._frustum = None  # learnt from the first frame (znear / zfar may change above)
         self._noise_buf = np.empty((self.size, self.size), np.float32)
         self._mjv_cam = mujoco.MjvCamera()
         self._mjv_cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
@@ -386,15 +436,20 @@ class DepthCamera(Sensor):
     def render_depth(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         """Ideal z-depth, m, float32 (S, S) of ``data``'s current state, not clipped."""
         r = self._renderer
-        mujoco.mjv_updateScene(
-            model,
-            data,
-            self.option,
-            None,
-            self._mjv_cam,
-            mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC,
-            r.scene,
-        )
+        cat = mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC
+        if self._frustum is None:  # the first frame: learn the camera's frustum, cull nothing
+            mujoco.mjv_updateScene(model, data, self.option, None, self._mjv_cam, cat, r.scene)
+            self._frustum = _Frustum.of(r.scene.camera[0], model)
+        else:
+            out = self._frustum.outside(data.cam_xpos[self._cam], data.cam_xmat[self._cam],
+                                        data.geom_xpos)  # fmt: skip
+            alpha = model.geom_rgba[:, 3]
+            saved = alpha[out].copy()
+            alpha[out] = 0.0  # mjv_updateScene leaves out geoms of alpha 0
+            try:
+                mujoco.mjv_updateScene(model, data, self.option, None, self._mjv_cam, cat, r.scene)
+            finally:
+                alpha[out] = saved
         return r.render_depth()
 
     def render_rgb(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:

@@ -300,3 +300,45 @@ def test_a_frames_noise_does_not_depend_on_which_frames_were_rendered():
     np.testing.assert_array_equal(pending[-1].resolve().depth_m, live[-1].depth_m)
     # and every frame's noise is its own (a static scene: the frames differ by noise only)
     assert not np.array_equal(live[0].depth_m, live[1].depth_m)
+
+
+def test_geoms_out_of_view_are_left_out_and_every_pixel_stays_the_same():
+    # boxes ahead (seen), behind, far beyond the far plane, wide to each side, above the
+    # view, and one straddling the image's left edge (partly seen)
+    placed = {
+        "ahead": [2.0, 0.0, 0.2],
+        "behind": [-2.0, 0.0, 0.2],
+        "far": [40.0, 0.0, 0.2],
+        "left": [1.0, 4.0, 0.2],
+        "right": [1.0, -4.0, 0.2],
+        "above": [1.0, 0.0, 4.0],
+        "edge": [2.0, 2.2, 0.2],
+    }
+
+    def scene(root):
+        for name, pos in placed.items():
+            root.worldbody.add("geom", name=name, type="box", size=[0.2, 0.2, 0.2], pos=pos,
+                               rgba=[0.3, 0.6, 0.9, 1])  # fmt: skip
+
+    model, data, cam = world(scene, config=SensorConfig.ideal(rgb=True))
+    rgba = model.geom_rgba.copy()
+    first = cam.render_depth(model, data)  # the first frame draws every geom
+    full_n = cam._renderer.scene.ngeom
+    culled = cam.render_depth(model, data)
+    culled_rgb = cam.render_rgb(model, data)
+    drawn = {
+        model.geom(g.objid).name for g in cam._renderer.scene.geoms[: cam._renderer.scene.ngeom]
+    }
+    assert {"floor", "ahead", "edge"} <= drawn
+    assert not drawn & {"behind", "far", "left", "right", "above"}
+    assert cam._renderer.scene.ngeom < full_n
+    np.testing.assert_array_equal(model.geom_rgba, rgba)  # the model is left as it was
+    cam._frustum = None  # the uncull path again, for the reference pixels
+    want = cam.render_depth(model, data)
+    want_rgb = cam.render_rgb(model, data)
+    np.testing.assert_array_equal(culled, want)
+    np.testing.assert_array_equal(culled, first)
+    np.testing.assert_array_equal(culled_rgb, want_rgb)
+    # the straddling box is in the image (its columns at the left edge are nearer than floor)
+    r, c = project(np.array(placed["edge"]) + [0.0, -0.2, 0.2])
+    assert 0 <= r < S and c < 20
