@@ -7,8 +7,8 @@ Run pinned to one core, the other one idle, for the figures in BENCHMARKS.md::
 Walks ``--scenario`` (default route.yaml, S01) for ``--seconds`` simulated seconds with the
 exo transparent, as ``exosim walk`` does, and times each part of every control tick with
 wrapped ``time.perf_counter`` timers: the depth camera's frames, the three IMUs, the gait
-engine's control tick, ``mj_step``, the exo state, and the rest of ``World.step`` and of the
-loop. Prints ms per simulated second and each part's share of the loop (markdown, or
+engine's control tick, ``mj_step``, the exo state, the ground truth and the log, and the
+rest of ``World.step`` and of the loop. Prints ms per simulated second and each part's share of the loop (markdown, or
 ``--json``). The timers cost a few us a tick (2-4 % of the loop); the real-time factor
 printed is the unwrapped loop's, from a first walk without timers. Not a test: the numbers
 depend on the machine and move by 10-25 % on a shared VM from one run to the next.
@@ -25,6 +25,8 @@ from pathlib import Path
 
 import exosim  # noqa: F401  (MUJOCO_GL=egl before mujoco)
 from exosim.gait import engine as engine_mod
+from exosim.gait.truth import TruthRecorder
+from exosim.recording import RunLog
 from exosim.scenario import load_scenario
 from exosim.sensors.camera import DepthCamera
 from exosim.sensors.imu import Imu
@@ -73,12 +75,16 @@ def main(argv=None) -> int:
     _wrap(engine_mod.GaitEngine, "_tick", "gait engine tick", acc)
     _wrap(World, "_exo_state", "exo state", acc)
     _wrap(mujoco, "mj_step", "mj_step", acc)
+    _wrap(TruthRecorder, "record", "ground truth", acc)
+    _wrap(RunLog, "add", "log", acc)
     timed = engine_mod.run_walk(sc)
     loop = timed.wall_s
     inner = ("depth camera frames", "IMUs (3)", "gait engine tick", "mj_step", "exo state")
     rows = {k: acc[k] for k in inner}
     rows["rest of World.step"] = acc["World.step"] - sum(rows.values())
-    rows["rest of the loop (truth, log)"] = loop - acc["World.step"]
+    rows["ground truth"] = acc["ground truth"]
+    rows["log"] = acc["log"]
+    rows["rest of the loop"] = loop - acc["World.step"] - acc["ground truth"] - acc["log"]
     out = {
         "scenario": Path(args.scenario).name,
         "subject": args.subject,

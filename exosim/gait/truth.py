@@ -70,17 +70,21 @@ class TruthRecorder:
         grf = np.zeros((2, 3))
         pen = np.zeros(2)
         touch = np.zeros(self.adr.sphere_geoms.shape, dtype=bool)
+        # the contact fields as arrays, read once (a d.contact[i] view per contact cost more
+        # than the rest of the contact's work)
+        con = d.contact
+        geom1, geom2 = con.geom1.tolist(), con.geom2.tolist()
+        frames, dists = con.frame, con.dist
         for i in range(d.ncon):
-            c = d.contact[i]
-            g1, g2 = int(c.geom1), int(c.geom2)
+            g1, g2 = geom1[i], geom2[i]
             hit = self._side_of_geom.get(g2) or self._side_of_geom.get(g1)
             if hit is None:
                 continue
             k, j = hit
             mujoco.mj_contactForce(m, d, i, self._f6)
-            fw = c.frame.reshape(3, 3).T @ self._f6[:3]  # on geom2, world frame
+            fw = frames[i].reshape(3, 3).T @ self._f6[:3]  # on geom2, world frame
             grf[k] += fw if g2 in self._side_of_geom else -fw
-            pen[k] = max(pen[k], -float(c.dist))
+            pen[k] = max(pen[k], -float(dists[i]))
             touch[k, j] = True
         r = self._rows
         r["t"].append(float(d.time))

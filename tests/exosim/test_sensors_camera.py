@@ -204,6 +204,18 @@ def test_to_mm_uint16():
     mm = f.to_mm_uint16()
     assert mm.dtype == np.uint16
     np.testing.assert_array_equal(mm, [[0, 1250], [2000, 5000]])
+    # any frame, any shape: the rounding of the plain expression, in arrays of their own
+    rng = np.random.default_rng(3)
+    outs = []
+    for shape in ((224, 224), (8, 5), (224, 224)):
+        d = (rng.random(shape) * 5.0).astype(np.float32)
+        d[0, :3] = [0.0005, 0.0015, 2.5005]  # halves round to even
+        want = np.round(d.astype(np.float64) * 1000.0).astype(np.uint16)
+        got = DepthFrame(0.0, d).to_mm_uint16()
+        np.testing.assert_array_equal(got, want)
+        outs.append((got, want))
+    for got, want in outs:  # earlier results are not overwritten by later calls
+        np.testing.assert_array_equal(got, want)
 
 
 def test_a_deferred_frame_renders_later_exactly_what_the_live_camera_saw():
