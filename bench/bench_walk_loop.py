@@ -9,9 +9,10 @@ exo transparent, as ``exosim walk`` does, and times each part of every control t
 wrapped ``time.perf_counter`` timers: the depth camera's frames, the three IMUs, the gait
 engine's control tick, ``mj_step``, the exo state, the ground truth and the log, and the
 rest of ``World.step`` and of the loop. Prints ms per simulated second and each part's
-share of the loop (markdown, or ``--json``). The timers cost a few us a tick (2-4 % of the loop); the real-time factor
-printed is the unwrapped loop's, from a first walk without timers. Not a test: the numbers
-depend on the machine and move by 10-25 % on a shared VM from one run to the next.
+share of the loop (markdown, or ``--json``). The timers cost a few us a tick (2-4 % of the
+loop); the real-time factor printed is the unwrapped loop's, from a first walk without
+timers. Not a test: the numbers depend on the machine and move by 10-25 % on a shared VM
+from one run to the next.
 """
 
 from __future__ import annotations
