@@ -256,7 +256,9 @@ class _Frustum:
     in view). A geom is left out only if its bounding sphere (``geom_rbound``, grown by
     ``margin``) lies wholly outside one of the six planes; planes (``rbound`` 0) are always
     drawn. What is left out puts no fragment in the image, and the rest are drawn in the
-    same order, so every depth value is the one the full scene gives (tested)."""
+    same order, so every depth value is the one the full scene gives (tested). It is learnt
+    at the first frame after each reset (the camera's field of view, the geoms' radii): a
+    model edited after that (``cam_fovy``, geom sizes) needs a reset of the camera."""
 
     near: float
     far: float
