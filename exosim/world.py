@@ -323,15 +323,10 @@ class World:
         if self.exo_config is None:
             return None
         d = self.data
-        # Read once per control tick: addresses resolved at construction, and the two cuffs'
-        # rows found in one pass over the equality rows (the values of Handles.cuff_force).
-        efc_id = d.efc_id[: d.ne]
-        efc_force = d.efc_force
+        # addresses resolved at construction (this runs every control tick)
         cuff = np.zeros((2, 3))
         for k, eq in enumerate(self._cuff_ids):
-            rows = np.flatnonzero(efc_id == eq)
-            if rows.size:
-                cuff[k] = -efc_force[rows]
+            cuff[k] = cuff_force_by_id(d, eq)
         return ExoState(
             t=float(d.time),
             angle_rad=d.qpos[self._exo_q],
