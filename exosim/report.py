@@ -495,7 +495,7 @@ def summary_markdown(runs: Sequence[RunData], figures: Sequence[str]) -> str:
 
 def make_report(run_dirs: Sequence[str | Path], out: str | Path) -> list[Path]:
     """Load the runs, write the figures and ``report.md`` to ``out``; the paths written."""
-    from exosim.io import atomic_path, save_figure
+    from exosim.io import save_figure, write_text
 
     if not run_dirs:
         raise ConfigError("report: no run folders given")
@@ -518,8 +518,7 @@ def make_report(run_dirs: Sequence[str | Path], out: str | Path) -> list[Path]:
         save_figure(fig, out / name)
         written.append(out / name)
         figs.append(name)
-    with atomic_path(out / "report.md") as tmp:
-        tmp.write_text(summary_markdown(runs, figs))
+    write_text(out / "report.md", summary_markdown(runs, figs))
     written.append(out / "report.md")
     return written
 
@@ -614,10 +613,9 @@ def figure_sweep_box(rows: Sequence[dict]):
 
 def sweep_report(rows: Sequence[dict], out: str | Path) -> list[Path]:
     """``report.md`` and ``rmse_box.png`` of a sweep's rows (dicts or the CSV's strings)."""
-    from exosim.io import atomic_path, save_figure
+    from exosim.io import save_figure, write_text
 
     out = Path(out)
     save_figure(figure_sweep_box(rows), out / "rmse_box.png")
-    with atomic_path(out / "report.md") as tmp:
-        tmp.write_text(sweep_markdown(rows))
+    write_text(out / "report.md", sweep_markdown(rows))
     return [out / "rmse_box.png", out / "report.md"]

@@ -376,7 +376,7 @@ def write_csv(path: str | Path, rows: Sequence[dict]) -> list[str]:
     import csv
     import io
 
-    from exosim.io import atomic_path
+    from exosim.io import write_text
 
     cols = table_columns(rows)
     buf = io.StringIO()
@@ -384,8 +384,7 @@ def write_csv(path: str | Path, rows: Sequence[dict]) -> list[str]:
     w.writerow(cols)
     for r in rows:
         w.writerow([format_value(r.get(c)) for c in cols])
-    with atomic_path(path) as tmp:
-        tmp.write_text(buf.getvalue())
+    write_text(path, buf.getvalue())
     return cols
 
 

@@ -227,7 +227,7 @@ def markdown_block(rows, info: dict) -> str:
 
 def update_benchmarks(path: str | Path, block: str) -> None:
     """Replace the marked block in ``path`` (append it once if absent), atomically."""
-    from exosim.io import atomic_path
+    from exosim.io import write_text
 
     p = Path(path)
     text = p.read_text() if p.exists() else "# Benchmarks\n"
@@ -238,8 +238,7 @@ def update_benchmarks(path: str | Path, block: str) -> None:
         raise ConfigError(f"{p}: only one of the markers {BEGIN} / {END}; fix the file")
     else:
         new = text.rstrip("\n") + "\n\n" + block
-    with atomic_path(p) as tmp:
-        tmp.write_text(new)
+    write_text(p, new)
 
 
 def run(args: argparse.Namespace) -> int:
