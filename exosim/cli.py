@@ -18,6 +18,7 @@ COMMAND_MODULES = [
     "exosim.commands.scenario",
     "exosim.commands.demo",
     "exosim.commands.walk",
+    "exosim.commands.gait_check",
     "exosim.commands.dataset",
     "exosim.commands.view",
     "exosim.commands.run",

@@ -64,7 +64,6 @@ def run_walk_command(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from exosim.gait.engine import run_walk
-    from exosim.gait.truth import derive, derived_arrays
     from exosim.io import write_json, write_npz
     from exosim.recordings import recorder_from_args
     from exosim.scenario import load_scenario
@@ -84,11 +83,7 @@ def run_walk_command(args: argparse.Namespace) -> int:
         )
     finally:
         close()
-    arrays = run.log.arrays()
-    arrays.update(run.truth.arrays())
-    legs = derive(arrays, run.engine.reference)
-    arrays.update(derived_arrays(legs))
-    summary = walk_summary(scenario, seed, run, arrays, legs)
+    summary, arrays = summarise_run(scenario, seed, run)
     out = Path(args.out)
     write_npz(out / "log.npz", **arrays)
     write_json(out / "summary.json", summary)
@@ -98,6 +93,18 @@ def run_walk_command(args: argparse.Namespace) -> int:
     else:
         _print_summary(summary, out)
     return 0
+
+
+def summarise_run(scenario, seed: int, run) -> tuple[dict, dict]:
+    """(summary.json, log arrays) of a finished :func:`exosim.gait.engine.run_walk`: the
+    sensor log and the ground truth, with the derived events, phases and labels."""
+    from exosim.gait.truth import derive, derived_arrays
+
+    arrays = run.log.arrays()
+    arrays.update(run.truth.arrays())
+    legs = derive(arrays, run.engine.reference)
+    arrays.update(derived_arrays(legs))
+    return walk_summary(scenario, seed, run, arrays, legs), arrays
 
 
 def walk_summary(scenario, seed: int, run, arrays: dict, legs) -> dict:
