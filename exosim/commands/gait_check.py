@@ -10,7 +10,7 @@ random routes' falls with their 95 % interval, and writes ``DIR/gait_check.md`` 
 
 Every walk's summary is kept in ``DIR/walks/``: a second run walks only what is missing or
 was walked by other source (``--fresh`` walks everything again). The whole batch (70
-walks) takes about 15 minutes on 2 cores.
+walks) takes about 6 minutes on 2 cores (AMD EPYC VM).
 
     exosim gait-check --out runs/gait-check
     exosim gait-check --out runs/gc-s05 --subjects S05 --random-subjects S05 --seeds 1..5

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from exosim.io import write_json, write_npz
+from exosim.io import write_json, write_npz, write_text
 
 import numpy as np
 import pytest
@@ -39,3 +39,14 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["log.npz"]
     write_json(tmp_path / "s.json", {"k": 1})
     assert (tmp_path / "s.json").read_text() == '{\n  "k": 1\n}\n'
+
+
+def test_write_text_replaces_whole_files_only(tmp_path):
+    path = tmp_path / "report.md"
+    write_text(path, "# one\n")
+    write_text(path, "# two\n")
+    assert path.read_text() == "# two\n"
+    with pytest.raises(TypeError):  # not text: the old file stays
+        write_text(path, b"bytes")
+    assert path.read_text() == "# two\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["report.md"]
