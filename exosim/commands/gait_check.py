@@ -5,8 +5,9 @@
 random.yaml with the random subjects and seeds (the exo transparent, as ``exosim walk``),
 one walk per worker, each worker pinned to its own core. It checks each walk against the
 issue's limits (:mod:`exosim.gait.check`), prints how many walks hold each check, the
-random routes' falls with their 95 % interval, and writes ``DIR/gait_check.md`` and
-``DIR/gait_check.json``. Exits 0 when every check of every walk holds, else 1.
+random routes' falls with their 95 % interval, and writes ``DIR/gait_check.md``,
+``DIR/gait_check.json`` and ``DIR/gait_check.png`` (the figures of the checks). Exits 0
+when every check of every walk holds, else 1.
 
 Every walk's summary is kept in ``DIR/walks/``: a second run walks only what is missing or
 was walked by other source (``--fresh`` walks everything again). The whole batch (70
@@ -62,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
     report["code"] = code_version()
     write_json(out / "gait_check.json", report)
     write_text(out / "gait_check.md", gc.report_markdown(report))
+    gc.plot_report(report, out / "gait_check.png")
     if args.json:
         print(json.dumps(report, indent=2))
     else:
@@ -92,4 +94,4 @@ def _print(report: dict, out: Path) -> None:
         con.print(f"online MHE on the route walks: recall {mh['recall']:.3f}, precision "
                   f"{mh['precision']:.3f} (issue 5 asks for 0.99)")  # fmt: skip
     verdict = "all checks hold" if report["passed"] else "some checks fail"
-    con.print(f"{verdict}; wrote {out}/gait_check.md, gait_check.json")
+    con.print(f"{verdict}; wrote {out}/gait_check.md, gait_check.json, gait_check.png")

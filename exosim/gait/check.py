@@ -28,8 +28,8 @@ that moves the falls to other walks without lowering their number has not been s
 be better.
 
 Resume: each walk's summary is written to ``OUT/walks/<name>.json`` (atomically) with a
-digest of the source tree (the ``exosim`` and ``controllers`` packages and ``models/mjcf``)
-and of the scenario file. A later run reuses every file whose digest
+digest of the source tree (the ``exosim`` and ``controllers`` packages and ``models/mjcf``,
+less this batch's own code) and of the scenario file. A later run reuses every file whose digest
 matches and walks the rest; ``fresh=True`` walks everything again. The same seeds give the
 same summaries, the wall-clock figures aside.
 """
@@ -70,6 +70,8 @@ _STAT_NAMES = {"peak_flexion": "peak flexion", "peak_extension": "peak extension
 # the source the summaries depend on (resume is keyed on it)
 _SOURCE_DIRS = ("exosim", "controllers", "models/mjcf")
 _SOURCE_SUFFIXES = (".py", ".xml", ".npz", ".json", ".yaml", ".csv")
+# this batch's own code: it reads the summaries, and its edits leave them as they are
+_NOT_SOURCE = ("exosim/gait/check.py", "exosim/commands/gait_check.py")
 
 
 @dataclass(frozen=True)
@@ -256,15 +258,16 @@ def assess(results: Sequence[tuple[Walk, dict]]) -> dict:
 
 # --- running the batch --------------------------------------------------------------------
 def source_digest(*extra: str | Path) -> str:
-    """sha256 over the source the walks depend on (see ``_SOURCE_DIRS``) and ``extra``
-    files (the scenario): file names and contents, in a fixed order."""
+    """sha256 over the source the walks depend on (``_SOURCE_DIRS``, less this batch's own
+    code) and ``extra`` files (the scenario): file names and contents, in a fixed order."""
     h = hashlib.sha256()
     files = []
     for d in _SOURCE_DIRS:
         base = ROOT / d
         if base.is_dir():
             files += [p for p in base.rglob("*") if p.is_file() and "__pycache__" not in p.parts
-                      and (d.startswith("models") or p.suffix in _SOURCE_SUFFIXES)]  # fmt: skip
+                      and (d.startswith("models") or p.suffix in _SOURCE_SUFFIXES)
+                      and p.relative_to(ROOT).as_posix() not in _NOT_SOURCE]  # fmt: skip
     for p in sorted(files) + [Path(e) for e in extra]:
         h.update(str(p.relative_to(ROOT) if p.is_relative_to(ROOT) else p.name).encode())
         h.update(p.read_bytes())
@@ -439,3 +442,71 @@ def report_markdown(report: dict) -> str:
             f"{rtf['median']:.1f}); meaningful only on otherwise idle cores.",
         ]
     return "\n".join(lines) + "\n"
+
+
+def plot_report(report: dict, path: str | Path) -> None:
+    """PNG of the batch: the route walks' thigh peaks and ranges per terrain over gait.md's
+    bands (one dot per subject), each other limit as measured / limit (<= 1 holds), and the
+    random routes' falls per subject with their Wilson 95 % intervals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from exosim.io import save_figure
+
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    route = [w["summary"] for w in report["walks"] if w["walk"]["kind"] == "route"]
+    rand = [w for w in report["walks"] if w["walk"]["kind"] == "random"]
+    fig, axes = plt.subplots(
+        1, 5, figsize=(19, 3.6), gridspec_kw={"width_ratios": [1, 1, 1, 1.3, 1]}
+    )
+    labs = cv.TERRAIN_LABELS
+    for j, (ax, key) in enumerate(zip(axes[:3], _STAT_NAMES, strict=True)):
+        for i, lab in enumerate(labs):
+            lo, hi = THIGH_BANDS[lab][j]
+            ax.add_patch(plt.Rectangle((i - 0.4, lo), 0.8, hi - lo, color="tab:green", alpha=0.2))
+            vals = [s["thigh_deg"][lab][key] for s in route if s["thigh_deg"].get(lab)]
+            x = i + np.linspace(-0.25, 0.25, len(vals)) if len(vals) > 1 else [i] * len(vals)
+            ok = [lo <= v <= hi for v in vals]
+            ax.scatter(x, vals, s=14, c=["k" if o else "tab:red" for o in ok], zorder=3)
+        ax.set_xticks(range(len(labs)), labs)
+        ax.set_title(f"thigh {_STAT_NAMES[key]}, deg (band green)", fontsize=9)
+        ax.autoscale_view()
+        ax.grid(alpha=0.3)
+    ax = axes[3]
+    limits = [
+        ("force mean", lambda s: s["residual_force_bw"]["mean"] / RESIDUAL_FORCE_MEAN_BW),
+        ("force p95", lambda s: s["residual_force_bw"]["p95"] / RESIDUAL_FORCE_P95_BW),
+        ("torque p95", lambda s: s["residual_torque_bwh"]["p95"] / RESIDUAL_TORQUE_P95_BWH),
+        ("penetration", lambda s: s["foot_penetration_m_max"] / PENETRATION_MAX_M),
+        ("slip p95", lambda s: s["stance_slip_m_p95"] / SLIP_P95_M),
+        ("1 / real-time", lambda s: REALTIME_FACTOR_MIN / s["realtime_factor"]),
+    ]
+    for i, (_name, f) in enumerate(limits):
+        vals = [f(s) for s in route]
+        x = i + np.linspace(-0.25, 0.25, len(vals)) if len(vals) > 1 else [i] * len(vals)
+        ax.scatter(x, vals, s=14, c=["k" if v <= 1 else "tab:red" for v in vals], zorder=3)
+    ax.axhline(1.0, color="tab:red", lw=1)
+    ax.set_xticks(range(len(limits)), [n for n, _ in limits], fontsize=8, rotation=20)
+    ax.set_title("route walks: measured / limit (<= 1 holds)", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax = axes[4]
+    per = {}  # subject -> (falls, walks)
+    for w in rand:
+        k, n = per.get(w["walk"]["subject"], (0, 0))
+        per[w["walk"]["subject"]] = (k + int(w["summary"]["fell"]), n + 1)
+    top = 0.1
+    for i, (k, n) in enumerate(v for _, v in sorted(per.items())):
+        lo, hi = wilson_interval(k, n)
+        ax.bar(i, k / n, color="tab:red", alpha=0.6)
+        ax.errorbar(i, k / n, yerr=[[k / n - lo], [hi - k / n]], color="k", capsize=4)
+        ax.text(i, hi + 0.01, f"{k}/{n}", ha="center", fontsize=8)
+        top = max(top, hi + 0.08)
+    ax.set_xticks(range(len(per)), sorted(per))
+    ax.set_ylim(0, min(1.0, top))
+    ax.set_title("random routes: fall rate (95 % interval)", fontsize=9)
+    ax.grid(alpha=0.3)
+    verdict = "all checks hold" if report["passed"] else "some checks fail"
+    fig.suptitle(f"exosim gait-check: {verdict}", fontsize=10, y=1.03)
+    save_figure(fig, path)

@@ -232,3 +232,32 @@ def test_gait_check_command_walks_as_exosim_walk_does(tmp_path, capsys):
         s.pop("realtime_factor")
     assert mine == direct
     assert (out / "gait_check.md").read_text().startswith("# Gait engine checks")
+
+
+def test_the_batchs_own_code_does_not_invalidate_stored_walks(tmp_path, monkeypatch):
+    """Only what the walks depend on enters the digest: the report's code does not."""
+    for rel in ("exosim/a.py", "exosim/gait/check.py", "exosim/commands/gait_check.py",
+                "controllers/b.py", "models/mjcf/h.xml"):  # fmt: skip
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(rel)
+    monkeypatch.setattr(gc, "ROOT", tmp_path)
+    d0 = gc.source_digest()
+    (tmp_path / "exosim/gait/check.py").write_text("edited")
+    (tmp_path / "exosim/commands/gait_check.py").write_text("edited")
+    assert gc.source_digest() == d0
+    for rel in ("exosim/a.py", "controllers/b.py", "models/mjcf/h.xml"):
+        (tmp_path / rel).write_text("edited")
+        assert gc.source_digest() != d0
+        d0 = gc.source_digest()
+
+
+def test_the_report_figure(tmp_path):
+    route = [(gc.Walk("route", "r.yaml", f"S0{i}"), _summary()) for i in (1, 2)]
+    rand = [(gc.Walk("random", "q.yaml", s, k), _summary(fell=k == 1)) for s in ("S01", "S05")
+            for k in (1, 2, 3)]  # fmt: skip
+    gc.plot_report(gc.assess(route + rand), tmp_path / "gc.png")
+    head = (tmp_path / "gc.png").read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n"
+    width = int.from_bytes(head[16:20], "big")
+    assert width > 1000  # five panels side by side
+    gc.plot_report(gc.assess(rand), tmp_path / "only_random.png")  # no route walks: no error
