@@ -1,16 +1,18 @@
 """``exosim gait-check``: the gait engine's acceptance checks (issue 3) in one command.
 
 ``exosim gait-check [--out DIR] [--subjects S01..S10] [--random-subjects S01,S05,S07]
-[--seeds 1..20] [--workers 2] [--fresh] [--json]`` walks route.yaml with every subject and
-random.yaml with the random subjects and seeds (the exo transparent, as ``exosim walk``),
-one walk per worker, each worker pinned to its own core. It checks each walk against the
-issue's limits (:mod:`exosim.gait.check`), prints how many walks hold each check, the
-random routes' falls with their 95 % interval, and writes ``DIR/gait_check.md``,
-``DIR/gait_check.json`` and ``DIR/gait_check.png`` (the figures of the checks). Exits 0
-when every check of every walk holds, else 1.
+[--seeds 1..20] [--workers 2] [--fresh] [--logs none|falls|all] [--json]`` walks
+route.yaml with every subject and random.yaml with the random subjects and seeds (the exo
+transparent, as ``exosim walk``), one walk per worker, each worker pinned to its own core.
+It checks each walk against the issue's limits (:mod:`exosim.gait.check`), prints how many
+walks hold each check and the random routes' falls with their 95 % interval, and writes
+``DIR/gait_check.md``, ``DIR/gait_check.json`` and ``DIR/gait_check.png`` (the figures of
+the checks). Exits 0 when every check of every walk holds, else 1.
 
 Every walk's summary is kept in ``DIR/walks/``: a second run walks only what is missing or
-was walked by other source (``--fresh`` walks everything again). The whole batch (70
+was walked by other source (``--fresh`` walks everything again). ``--logs falls`` keeps
+what ``exosim walk --out`` writes (log, summary, gait picture) for each walk that falls, in
+``DIR/logs/<walk>/``, to look into (``--logs all`` for every walk). The whole batch (70
 walks) takes about 6 minutes on 2 cores (AMD EPYC VM).
 
     exosim gait-check --out runs/gait-check
@@ -42,6 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     p.add_argument("--no-pin", action="store_true", help="do not pin workers to cores")
     p.add_argument("--fresh", action="store_true", help="walk everything again")
+    p.add_argument("--logs", choices=gc.LOG_CHOICES, default="none",
+                   help="keep log.npz and gait.png of the walks that fell, or of all, in "
+                        "DIR/logs/ (about 100 MB a route walk)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print gait_check.json to stdout only")
     p.set_defaults(func=run)
 
@@ -58,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
                           args.route_scenario, args.random_scenario)  # fmt: skip
     out = Path(args.out)
     results = gc.run_batch(walks, out, workers=args.workers, pin=not args.no_pin,
-                           fresh=args.fresh, progress=not args.json)  # fmt: skip
+                           fresh=args.fresh, progress=not args.json, logs=args.logs)  # fmt: skip
     report = gc.assess(results)
     report["code"] = code_version()
     write_json(out / "gait_check.json", report)

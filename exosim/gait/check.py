@@ -274,12 +274,18 @@ def source_digest(*extra: str | Path) -> str:
     return h.hexdigest()
 
 
-def walk_summary(walk: Walk) -> dict:
-    """Walk ``walk`` as ``exosim walk --json`` does and return its summary."""
+LOG_CHOICES = ("none", "falls", "all")
+
+
+def walk_summary(walk: Walk, log_dir: str | Path | None = None, logs: str = "none") -> dict:
+    """Walk ``walk`` as ``exosim walk --json`` does and return its summary. ``logs``
+    ``"all"`` (or ``"falls"``, for a walk that fell) also writes what ``exosim walk --out``
+    writes (``log.npz``, ``summary.json``, ``gait.png``) to ``log_dir``."""
     from dataclasses import replace
 
-    from exosim.commands.walk import summarise_run
+    from exosim.commands.walk import plot_gait, summarise_run
     from exosim.gait.engine import run_walk
+    from exosim.io import write_json, write_npz
     from exosim.scenario import load_scenario
     from exosim.subjects import get_subject
 
@@ -287,7 +293,13 @@ def walk_summary(walk: Walk) -> dict:
     sc = replace(sc, subject=get_subject(walk.subject))
     seed = sc.seed if walk.seed is None else int(walk.seed)
     run = run_walk(sc, seed=seed)
-    return summarise_run(sc, seed, run)[0]
+    summary, arrays = summarise_run(sc, seed, run)
+    if log_dir is not None and (logs == "all" or (logs == "falls" and summary["fell"])):
+        out = Path(log_dir)
+        write_npz(out / "log.npz", **arrays)
+        write_json(out / "summary.json", summary)
+        plot_gait(arrays, out / "gait.png", title=f"{sc.name} {sc.subject.id}")
+    return summary
 
 
 def _stored(path: Path, digest: str) -> dict | None:
@@ -306,10 +318,10 @@ def _pin_worker(cores) -> None:
         os.sched_setaffinity(0, {cores.get()})
 
 
-def _one(walk: Walk, digest: str, path: str, walk_fn) -> tuple[Walk, dict]:
+def _one(walk: Walk, digest: str, path: str, walk_fn, logs: str, log_dir: str):
     from exosim.io import write_json
 
-    summary = walk_fn(walk)
+    summary = walk_fn(walk) if logs == "none" else walk_fn(walk, log_dir=log_dir, logs=logs)
     write_json(path, {"walk": asdict(walk), "digest": digest, "summary": summary})
     return walk, summary
 
@@ -322,13 +334,18 @@ def run_batch(
     pin: bool = True,
     fresh: bool = False,
     progress: bool = True,
-    walk_fn: Callable[[Walk], dict] = walk_summary,
+    logs: str = "none",
+    walk_fn: Callable[..., dict] = walk_summary,
 ) -> list[tuple[Walk, dict]]:
     """Walk what ``out/walks`` does not hold yet (see the module docstring); returns
-    ``(walk, summary)`` in the order of ``walks``. ``walk_fn`` (a picklable function for
-    ``workers`` > 1) replaces the physics, for tests."""
+    ``(walk, summary)`` in the order of ``walks``. ``logs``: keep the logs of the walks
+    walked now in ``out/logs/<name>/`` (``"falls"``: of those that fell; ``"all"``; a
+    reused walk has none). ``walk_fn`` (a picklable function for ``workers`` > 1) replaces
+    the physics, for tests."""
     if not (isinstance(workers, int) and workers >= 1):
         raise ConfigError(f"gait-check: --workers must be an integer >= 1, got {workers!r}")
+    if logs not in LOG_CHOICES:
+        raise ConfigError(f"gait-check: --logs must be one of {LOG_CHOICES}, got {logs!r}")
     wdir = Path(out) / "walks"
     wdir.mkdir(parents=True, exist_ok=True)
     digests = {s: source_digest(s) for s in {w.scenario for w in walks}}
@@ -355,7 +372,8 @@ def run_batch(
             bar.update(1)
 
     try:
-        args = [(w, digests[w.scenario], str(wdir / f"{w.name}.json"), walk_fn) for w in todo]
+        args = [(w, digests[w.scenario], str(wdir / f"{w.name}.json"), walk_fn, logs,
+                 str(Path(out) / "logs" / w.name)) for w in todo]  # fmt: skip
         if workers == 1 or len(todo) <= 1:
             before = os.sched_getaffinity(0) if pin else None
             try:

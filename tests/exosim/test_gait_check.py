@@ -261,3 +261,18 @@ def test_the_report_figure(tmp_path):
     width = int.from_bytes(head[16:20], "big")
     assert width > 1000  # five panels side by side
     gc.plot_report(gc.assess(rand), tmp_path / "only_random.png")  # no route walks: no error
+
+
+def test_logs_are_kept_as_asked(tmp_path):
+    """``logs="all"`` keeps exosim walk's files; ``"falls"`` keeps none of a walk that
+    walked; a reused walk is not walked again for its log."""
+    scen = str(ROOT / "scenarios" / "ci" / "level_short.yaml")
+    walks = gc.plan_walks(["S02"], [], [], scen, scen)
+    out = tmp_path / "gc"
+    ((_, s),) = gc.run_batch(walks, out, workers=1, progress=False, logs="falls")
+    assert s["fell"] is False and not (out / "logs").exists()
+    gc.run_batch(walks, out / "again", workers=1, progress=False, logs="all")
+    got = sorted(p.name for p in (out / "again" / "logs" / "route-S02").iterdir())
+    assert got == ["gait.png", "log.npz", "summary.json"]
+    with pytest.raises(ConfigError, match="--logs"):
+        gc.run_batch(walks, out, workers=1, progress=False, logs="some")
