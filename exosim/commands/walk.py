@@ -64,7 +64,6 @@ def run_walk_command(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from exosim.gait.engine import run_walk
-    from exosim.io import write_json, write_npz
     from exosim.recordings import recorder_from_args
     from exosim.scenario import load_scenario
     from exosim.subjects import get_subject
@@ -85,9 +84,7 @@ def run_walk_command(args: argparse.Namespace) -> int:
         close()
     summary, arrays = summarise_run(scenario, seed, run)
     out = Path(args.out)
-    write_npz(out / "log.npz", **arrays)
-    write_json(out / "summary.json", summary)
-    plot_gait(arrays, out / "gait.png", title=f"{scenario.name} {scenario.subject.id}")
+    write_walk(out, scenario, summary, arrays)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -105,6 +102,16 @@ def summarise_run(scenario, seed: int, run) -> tuple[dict, dict]:
     legs = derive(arrays, run.engine.reference)
     arrays.update(derived_arrays(legs))
     return walk_summary(scenario, seed, run, arrays, legs), arrays
+
+
+def write_walk(out: str | Path, scenario, summary: dict, arrays: dict) -> None:
+    """What ``exosim walk --out`` writes: ``log.npz``, ``summary.json`` and ``gait.png``."""
+    from exosim.io import write_json, write_npz
+
+    out = Path(out)
+    write_npz(out / "log.npz", **arrays)
+    write_json(out / "summary.json", summary)
+    plot_gait(arrays, out / "gait.png", title=f"{scenario.name} {scenario.subject.id}")
 
 
 def walk_summary(scenario, seed: int, run, arrays: dict, legs) -> dict:

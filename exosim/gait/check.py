@@ -131,6 +131,8 @@ def plan_walks(
     qp = str(resolve_scenario_path(random_scenario))
     walks = [Walk("route", rp, s) for s in subjects]
     walks += [Walk("random", qp, s, int(k)) for s in random_subjects for k in seeds]
+    if not walks:
+        raise ConfigError("gait-check: nothing to walk (no subjects, or no seeds)")
     names = [w.name for w in walks]
     if len(set(names)) != len(names):
         raise ConfigError("gait-check: a subject or seed is listed twice")
@@ -188,18 +190,15 @@ def checks_of(walk: Walk, summary: dict) -> list[Check]:
     return route_checks(summary) if walk.kind == "route" else random_checks(summary)
 
 
-def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score interval (95 % by default) of a proportion of ``k`` in ``n``.
-
-    Written out (four lines) rather than taken from statsmodels, which exosim does not
-    otherwise need; scipy has no Wilson interval for a plain proportion."""
+def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a proportion of ``k`` in ``n`` (scipy's ``binomtest``);
+    (0, 1) when nothing was counted."""
     if n <= 0:
         return (0.0, 1.0)
-    p = k / n
-    den = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    from scipy.stats import binomtest
+
+    ci = binomtest(k, n).proportion_ci(confidence_level=confidence, method="wilson")
+    return (float(ci.low), float(ci.high))
 
 
 def pooled_mhe(summaries: Sequence[dict]) -> dict | None:
@@ -283,9 +282,8 @@ def walk_summary(walk: Walk, log_dir: str | Path | None = None, logs: str = "non
     writes (``log.npz``, ``summary.json``, ``gait.png``) to ``log_dir``."""
     from dataclasses import replace
 
-    from exosim.commands.walk import plot_gait, summarise_run
+    from exosim.commands.walk import summarise_run, write_walk
     from exosim.gait.engine import run_walk
-    from exosim.io import write_json, write_npz
     from exosim.scenario import load_scenario
     from exosim.subjects import get_subject
 
@@ -295,10 +293,7 @@ def walk_summary(walk: Walk, log_dir: str | Path | None = None, logs: str = "non
     run = run_walk(sc, seed=seed)
     summary, arrays = summarise_run(sc, seed, run)
     if log_dir is not None and (logs == "all" or (logs == "falls" and summary["fell"])):
-        out = Path(log_dir)
-        write_npz(out / "log.npz", **arrays)
-        write_json(out / "summary.json", summary)
-        plot_gait(arrays, out / "gait.png", title=f"{sc.name} {sc.subject.id}")
+        write_walk(log_dir, sc, summary, arrays)
     return summary
 
 

@@ -117,7 +117,9 @@ def test_random_walks_are_checked_for_falls_only():
 
 
 def test_wilson_interval():
-    z = 1.959964
+    from scipy.stats import norm
+
+    z = float(norm.ppf(0.975))
     lo, hi = gc.wilson_interval(0, 60)
     assert lo == 0.0 and hi == pytest.approx(z * z / (60 + z * z), rel=1e-9)
     # 8 of 60: centre (p + z^2/2n) / (1 + z^2/n), half-width by hand: 0.0691 .. 0.2417
@@ -145,6 +147,15 @@ def test_the_default_batch_is_the_issues():
     assert len({w.name for w in walks}) == len(walks)
     with pytest.raises(ConfigError, match="twice"):
         gc.plan_walks(["S01", "S01"], [], [])
+    with pytest.raises(ConfigError, match="nothing to walk"):
+        gc.plan_walks([], ["S01"], [])
+
+
+def test_bad_worker_counts_are_refused(tmp_path):
+    walks = gc.plan_walks(["S01"], [], [])
+    for bad in (0, -1, 1.5, "2"):
+        with pytest.raises(ConfigError, match="--workers"):
+            gc.run_batch(walks, tmp_path, workers=bad, progress=False, walk_fn=_fake_walk)
 
 
 def test_assess_pools_mhe_and_counts_falls():
