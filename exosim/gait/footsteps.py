@@ -13,8 +13,9 @@ Rules (human gait facts from ``shared/reference/gait.md``):
 - Stairs: step-over-step, exactly one foot per tread, stride time ``2 tread / stair_speed``
   clipped to 1.1-1.4 s. On ascent the ball sits well on the tread and the toe keeps clear of
   the next riser (the heel may overhang the nosing by at least 3 cm where the tread is short);
-  on descent the heel is set against the riser behind and the toe may overhang the nosing.
-- No contact point (heel, ball, toe) within ``EDGE_MARGIN_M`` of a stair edge or ramp end;
+  on descent the ball sits just behind the nosing with the toes over it.
+- No contact point (heel, ball, toe) within ``EDGE_MARGIN_M`` of a stair edge or ramp end
+  (but a descent's ball, which may come to ``DESCENT_BALL_GAP_M`` of the nosing ahead);
   before an anchor (a stair tread) or an edge, the last 2-3 steps are stretched or shortened
   evenly so the foot lands where it may.
 - Stride-to-stride variability: step times and lengths jitter by ``GaitStyle.variability``
@@ -36,10 +37,18 @@ import numpy as np
 STAIRS = ("SA", "SD")  # the stair labels (one foot per tread)
 EDGE_MARGIN_M = 0.035  # keep every contact point this far from an edge (>= 3 cm asked)
 RISER_GAP_M = 0.025  # heel contact this far from the riser wall behind (descent)
+TOE_OVERHANG_M = 0.01  # a toe contact over a nosing (descent) lies at least this far beyond it
+# On descent the ball may come this close to the nosing ahead, the toes over it, as people
+# stand going down: the heel then lands 8-9 cm clear of the nosing behind on 0.29-0.30 m
+# treads (2-3 cm with the toe 3.5 cm inside the nosing, the rule before). With the descent
+# swing of exosim.gait.reference (no forward lead, end rates matched locally), measured
+# with exosim gait-check: route.yaml's stair-descent peak flexion 36-41 deg against 40-46,
+# and 17 falls in 180 random walks against 21 (docs/gait_engine.md); with the ball at
+# EDGE_MARGIN_M behind the nosing instead, S05 and S07 fell on route.yaml.
+DESCENT_BALL_GAP_M = 0.015
 TOE_RISER_GAP_M = 0.065  # toe contact this far from the next riser (ascent): room to lift
 ASCENT_TOE_GAP_M = 0.08  # preferred toe contact to the next riser (ascent); the ball spheres
 # carry a heel that overhangs the nosing behind
-DESCENT_HEEL_GAP_M = 0.07  # preferred heel contact to riser behind (descent): the toe may overhang
 START_X_M = -1.0  # the person stands here (pelvis above the feet' reference points)
 STAND_S = 0.8  # quiet standing before the first step, s
 END_STAND_S = 1.0  # quiet standing after the last step, s
@@ -257,9 +266,11 @@ def place_on_tread(
     ball at least ``margin`` ahead of the nosing at ``x_back``; the heel contact either on the
     tread or overhanging the nosing by at least ``margin``; preferred toe contact
     ``ASCENT_TOE_GAP_M`` from the riser. Descent: a riser rises behind at ``x_back``; heel
-    contact ``RISER_GAP_M`` from it, ball at least ``margin`` before the nosing at
-    ``x_front``; the toe contact either on the tread or overhanging by at least ``margin``;
-    preferred heel contact ``DESCENT_HEEL_GAP_M`` from the riser.
+    contact ``RISER_GAP_M`` from it, ball at least ``DESCENT_BALL_GAP_M`` before the nosing
+    at ``x_front``; the toe contact either on the tread ``margin`` inside the nosing or at
+    least ``TOE_OVERHANG_M`` beyond it; preferred: the ball that close to the nosing, the toes
+    over it, as people stand on a descent (the heel then lands as far from the nosing behind
+    as the foot allows, which the descent swing needs: :mod:`exosim.gait.reference`).
     Chooses the admissible position closest to the preferred one (the least violation of the
     rules if none is admissible). Raises TerrainError if the tread is too short for the ball.
     """
@@ -268,15 +279,18 @@ def place_on_tread(
     cands = np.arange(x_back - geo.toe_fwd, x_front + geo.heel_back, 0.001)
     r = geo.contact_inset  # heel and toe contacts are spheres this far inside the sole ends
     heel, ball, toe = cands - geo.heel_back + r, cands + geo.ball_fwd, cands + geo.toe_fwd - r
-    viol = np.maximum(0, x_back + margin - ball) + np.maximum(0, ball - (x_front - margin))
+    front = margin if ascent else min(margin, DESCENT_BALL_GAP_M)
+    viol = np.maximum(0, x_back + margin - ball) + np.maximum(0, ball - (x_front - front))
     if ascent:
         viol += np.maximum(0, toe - (x_front - TOE_RISER_GAP_M))
         viol += np.maximum(0, margin - np.abs(heel - x_back))
         pref = x_front - ASCENT_TOE_GAP_M + r - geo.toe_fwd
     else:
         viol += np.maximum(0, x_back + RISER_GAP_M - heel)
-        viol += np.maximum(0, margin - np.abs(toe - x_front))
-        pref = x_back + DESCENT_HEEL_GAP_M - r + geo.heel_back
+        # the toe contact on the tread (margin inside the nosing) or hanging beyond the edge
+        viol += np.where(toe < x_front, np.maximum(0, toe - (x_front - margin)),
+                         np.maximum(0, x_front + TOE_OVERHANG_M - toe))  # fmt: skip
+        pref = x_front - front - geo.ball_fwd
     cost = viol * 1e3 + np.abs(cands - pref)
     k = int(np.argmin(cost))
     if viol[k] > 0 and margin > 0.0305:  # too tight for this foot: accept the 3 cm minimum

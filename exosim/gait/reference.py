@@ -18,9 +18,10 @@ How the motion is made (world frame of :mod:`exosim.conventions`; x forward, z u
    (both stance legs blended through double support), i.e. the body rises one riser per
    step on stairs and bobs twice per stride; tilt, list and yaw from the templates.
 4. Swing feet: the path the template's thigh and knee would give from the hip, warped by a
-   quintic Hermite so that it leaves and lands exactly on the footsteps (position, velocity
-   and acceleration), then lifted where needed to clear the terrain below it (stair
-   nosings by ``STAIR_CLEARANCE_M``).
+   quintic Hermite so that it leaves and lands exactly on the footsteps (position and
+   velocity; on stair descent the velocity is matched within the swing's ends only,
+   ``LOCAL_RATE``), then lifted where needed to clear the terrain below it (stair nosings
+   by ``STAIR_CLEARANCE_M``).
 5. Closed-form 2-link leg IK (sagittal plane) from hip to ankle gives thigh and knee, the
    foot pitch gives the ankle. So the template thigh pattern is kept where the geometry
    allows and IK corrects only what the footholds demand.
@@ -57,8 +58,17 @@ from scipy.ndimage import gaussian_filter1d, minimum_filter1d
 GRID_DT_S = 0.005
 LEAD_FRACTION = 0.44  # at contact the leading ankle is at most this part of the step ahead
 STAIR_CLEARANCE_M = 0.05  # planned sole clearance over stair nosings (>= 3 cm asked)
-# stair swings: the foot's forward progress leads the swing's time by this at mid-swing
-STAIR_LEAD = {"SD": 0.25, "SA": 0.15}
+# stair ascent swings: the foot's forward progress leads the swing's time by this at
+# mid-swing (on descent a lead of 0.25 put the foot ahead early and the clearance lift then
+# flexed the thigh: route.yaml's reference SD peak 2 deg higher with it, S01 and S07)
+STAIR_LEAD = {"SA": 0.15}
+# Tread-to-tread swings whose end-rate mismatch (the foot's velocity against the stance
+# foot's at toe off and contact) is made up over the first and last RATE_WINDOW of the swing
+# instead of over the whole of it (:func:`_end_rate_blend`). Over the whole swing, the
+# stair-descent contact's rate dived the mid swing into the tread, and the clearance lift
+# then took the thigh up to 45 deg (the template's peak is 30).
+LOCAL_RATE = frozenset({"SD"})
+RATE_WINDOW = 0.3
 LEVEL_CLEARANCE_M = 0.02  # planned sole clearance over level ground and ramps
 STAND_KNEE_DEG = 2.0
 # Gaussian smoothing of the pelvis's forward path through its contact knots, s: the knots
@@ -401,6 +411,19 @@ def _lift_envelope(u: np.ndarray, deficit: np.ndarray, width: float = 0.2,
     return lift * window
 
 
+def _end_rate_blend(u, dv0, dv1, T, tau):
+    """(N, ...) correction over a swing of duration ``T`` (s) at ``u`` in [0, 1]: adds the
+    rate ``dv0`` at u = 0 and ``dv1`` at u = 1 (per s), with zero value and acceleration
+    at both ends and nothing between the first and the last ``tau`` of the swing (the
+    quintic Hermite rate bases, compressed into those windows)."""
+    u = np.asarray(u)[:, None]
+    s0 = np.clip(u / tau, 0, 1)
+    s1 = np.clip((u - (1 - tau)) / tau, 0, 1)
+    h1 = s0 - 6 * s0**3 + 8 * s0**4 - 3 * s0**5
+    h4 = -4 * s1**3 + 7 * s1**4 - 3 * s1**5
+    return tau * T * (h1 * dv0 + h4 * dv1)
+
+
 def _one_sided(v, h):
     """Value, derivative and second derivative at the two ends from samples
     ``[a, a+h, a+2h, b, b-h, b-2h]`` (rows), as (2, ...) arrays."""
@@ -471,7 +494,12 @@ def _geometric_legs(plan, route, t, g, legs, rad, contact, ankle, pitch, foot_y,
                             np.column_stack(_stance_foot(plan, f1, sa[3:]))])  # fmt: skip
             S, SV, SA = _one_sided(fa, -h)
             D, DV, DA = S - P, SV - V, SA - A
-            corr = hermite5(u, D[0], DV[0], 0 * DA[0], D[1], DV[1], 0 * DA[1], T)
+            if f0.label in LOCAL_RATE and f1.label == f0.label:
+                z3 = np.zeros(3)
+                corr = hermite5(u, D[0], z3, z3, D[1], z3, z3, T)
+                corr += _end_rate_blend(u, DV[0], DV[1], T, RATE_WINDOW)
+            else:
+                corr = hermite5(u, D[0], DV[0], 0 * DA[0], D[1], DV[1], 0 * DA[1], T)
             a_sw = a_t + corr[:, :2]
             b_sw = b_t + corr[:, 2]
             if f1.label in STAIR_LEAD and f0.label == f1.label:  # tread to tread, the foot

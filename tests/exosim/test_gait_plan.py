@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 MARGIN = 0.03  # no contact point within 3 cm of an edge
+BALL_TO_NOSING = 0.01  # but a descent's ball, at least 1 cm behind the nosing ahead
 
 
 def foot_points(height_m: float, x_ref: float) -> tuple[float, float, float]:
@@ -63,14 +64,18 @@ def test_feet_fully_on_treads(stair_plan):
     for a, b, asc in treads(STAIRS):
         (f,) = [f for f in plan.footsteps if a <= foot_points(sub.height_m, f.x)[1] <= b]
         heel, ball, toe = foot_points(sub.height_m, f.x)
-        assert a + MARGIN <= ball <= b - MARGIN
+        # the ball well on the tread; going down it may come nearer the nosing ahead (its
+        # contact stays on the tread), as people's does with the toes over the edge
+        assert a + MARGIN <= ball <= b - (MARGIN if asc else BALL_TO_NOSING)
         if asc:  # toe clear of the next riser; heel on the tread or hanging off by >= 3 cm
             assert toe <= b - 0.02
             assert abs(heel - a) >= MARGIN - 1e-9
             assert a - heel <= 0.35 * (toe - heel)  # at most about a third of the foot
-        else:  # heel clear of the riser behind; toe on the tread or over the nosing
+        else:  # heel clear of the riser behind; toe on the tread or hanging over the nosing
             assert heel >= a + 0.02
-            assert abs(toe - b) >= MARGIN - 1e-9
+            assert toe <= b - MARGIN + 1e-9 or toe >= b + 0.01 - 1e-9
+            # as people stand on a descent: the ball near the nosing, the toes over it
+            assert b - 0.05 <= ball and toe > b
         assert f.label == ("SA" if asc else "SD")
         # the footstep stands on its tread's plane, even with the ankle over the nosing
         assert f.z == pytest.approx(STAIRS.height_at(0.5 * (a + b)), abs=1e-9)
@@ -86,7 +91,8 @@ def test_no_foot_near_an_edge(route):
         heel, ball, toe = foot_points(sub.height_m, f.x)
         for xe, ze in edges:
             for p in (heel, ball, toe):  # distance in the sagittal plane, sole level
-                assert np.hypot(p - xe, route.height_at(p) - ze) >= MARGIN - 1e-6, (f.index, p)
+                near = BALL_TO_NOSING if p == ball and f.label == "SD" and xe > ball else MARGIN
+                assert np.hypot(p - xe, route.height_at(p) - ze) >= near - 1e-6, (f.index, p)
         edges_x = edges[:, 0]
         if not any(a <= ball <= b for a, b in on_tread):  # level / ramp: no edge under the foot
             assert not any(heel - MARGIN < e < toe + MARGIN for e in edges_x), f.index

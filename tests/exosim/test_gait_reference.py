@@ -18,6 +18,7 @@ H = SUB.height_m
 THIGH, SHANK, FOOT, ANKLE_H = 0.245 * H, 0.246 * H, 0.152 * H, 0.039 * H
 R_C = 0.011 * H  # contact sphere radius (exosim.humanoid)
 HEEL_X, TOE_X = -0.22 * FOOT + R_C, 0.78 * FOOT - R_C  # sphere centres (foot frame, x)
+BALL_X = (0.73 - 0.22) * FOOT  # the ball spheres (metatarsal heads, 73 % of the foot)
 ROUTE = Route(
     (
         Level(3.0),
@@ -52,8 +53,9 @@ def quat_rotate(q, v):
     return v + w * t + np.cross(u, t)
 
 
-def planar_leg(b, side):
-    """Ankle, heel and toe contact-sphere centres (N, 2) x-z from pelvis pose and joints."""
+def planar_leg(b, side, ball=False):
+    """Ankle, heel and toe contact-sphere centres (N, 2) x-z from pelvis pose and joints
+    (and the ball's, fourth, with ``ball``)."""
     s = cv.side_sign(side)
     hip = b.pelvis_pos + quat_rotate(b.pelvis_quat, np.array([0, s * 0.095 * H / 2, 0]))
     fwd = quat_rotate(b.pelvis_quat, np.array([1.0, 0, 0]))
@@ -68,10 +70,10 @@ def planar_leg(b, side):
     foot_pitch = an + sh  # dorsiflexion + shank inclination = sole pitch, + = toes up
     c, sn = np.cos(foot_pitch), np.sin(foot_pitch)
     pts = []
-    for px in (HEEL_X, TOE_X):
+    for px in (HEEL_X, TOE_X, BALL_X):
         pz = -ANKLE_H + R_C
         pts.append(ankle + np.stack([px * c - pz * sn, px * sn + pz * c], 1))
-    return ankle, pts[0], pts[1]
+    return (ankle, *pts) if ball else (ankle, pts[0], pts[1])
 
 
 def test_fk_matches_planned_ankle(samples):
@@ -86,20 +88,21 @@ def test_stance_feet_do_not_slide_and_stay_on_the_surface(ref, samples):
     ts, b = samples
     worst_slip = 0.0
     for side in cv.SIDES:
-        _, heel, toe = planar_leg(b, side)
+        _, heel, toe, ball = planar_leg(b, side, ball=True)
         for f in ref.plan.of_side(side):
             m = (ts >= f.t_contact) & (ts <= min(f.t_toe_off, ts[-1]))
             if f.standing or m.sum() < 5:
                 continue
             gaps = []
-            for p in (heel, toe):
+            for p in (heel, toe, ball):
                 gap = p[m, 1] - R_C - ROUTE.height_at(p[m, 0])  # sphere bottom - surface
                 gaps.append(gap)
                 on = np.abs(gap) < 0.003  # this point touches the surface
                 if on.sum() > 1:
                     worst_slip = max(worst_slip, np.ptp(p[m][on, 0]))
-            lowest = np.minimum(*gaps)
-            # some sole point is always on the surface, none below it (heel overhang aside)
+            lowest = np.min(gaps, axis=0)
+            # some sole point is always on the surface, none below it (the heel over a nosing
+            # going up, the toes over one going down aside: the ball carries those)
             assert np.abs(lowest).max() < 3e-3, (side, f.index, np.abs(lowest).max())
     assert worst_slip < 2e-3
 
@@ -356,3 +359,25 @@ def test_lift_envelope_is_the_max_of_each_deficits_bump():
         np.testing.assert_allclose(_lift_envelope(u, deficit, width, land), want, rtol=0,
                                    atol=1e-15)  # fmt: skip
     assert not _lift_envelope(u, -np.ones_like(u)).any()  # no deficit, no lift
+
+
+def test_end_rate_blend_adds_the_rates_at_the_ends_only():
+    """The descent swing's rate correction: value 0 and the asked rate (per s) at both ends,
+    zero acceleration there, and exactly nothing between the two windows."""
+    from exosim.gait.reference import _end_rate_blend
+
+    T, tau = 0.4, 0.3
+    dv0, dv1 = np.array([0.7, -0.2]), np.array([-1.5, 0.4])
+    u = np.linspace(0.0, 1.0, 4001)
+    c = _end_rate_blend(u, dv0, dv1, T, tau)
+    du = u[1] - u[0]
+    rate = np.gradient(c, du * T, axis=0, edge_order=2)
+    acc = np.gradient(rate, du * T, axis=0, edge_order=2)
+    np.testing.assert_allclose(c[[0, -1]], 0.0, atol=1e-15)
+    np.testing.assert_allclose(rate[0], dv0, rtol=1e-3)
+    np.testing.assert_allclose(rate[-1], dv1, rtol=1e-3)
+    assert np.abs(acc[[0, -1]]).max() < 0.01 * np.abs(acc).max()  # ~0 against its peak
+    mid = (u > tau) & (u < 1 - tau)
+    assert mid.any() and not c[mid].any()
+    # each window carries only its own end's rate
+    np.testing.assert_allclose(_end_rate_blend(u, dv0, 0 * dv1, T, tau)[u >= 1 - tau], 0.0)
