@@ -59,8 +59,9 @@ GRID_DT_S = 0.005
 LEAD_FRACTION = 0.44  # at contact the leading ankle is at most this part of the step ahead
 STAIR_CLEARANCE_M = 0.05  # planned sole clearance over stair nosings (>= 3 cm asked)
 # stair ascent swings: the foot's forward progress leads the swing's time by this at
-# mid-swing (on descent a lead of 0.25 put the foot ahead early and the clearance lift then
-# flexed the thigh: route.yaml's reference SD peak 2 deg higher with it, S01 and S07)
+# mid-swing (not on descent: with LOCAL_RATE, a lead of 0.25 put the foot ahead early and
+# the clearance lift then flexed the thigh; route.yaml S01's reference SD peak flexion was
+# 46 deg with it, 37 without)
 STAIR_LEAD = {"SA": 0.15}
 # Tread-to-tread swings whose end-rate mismatch (the foot's velocity against the stance
 # foot's at toe off and contact) is made up over the first and last RATE_WINDOW of the swing
