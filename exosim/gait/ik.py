@@ -25,10 +25,9 @@ def smoothstep(u):
     return u**3 * (10 - 15 * u + 6 * u**2)
 
 
-def hermite5(u, p0, v0, a0, p1, v1, a1, T):
-    """Quintic Hermite at ``u`` in [0, 1] over duration T: positions, velocities (per s),
-    accelerations (per s^2) at both ends. Broadcasts over trailing dimensions of p."""
-    u = np.asarray(u)[:, None] if np.ndim(p0) else np.asarray(u)
+def hermite5_basis(u):
+    """The six quintic Hermite basis polynomials at ``u``: (h0, h1, h2, h3, h4, h5) weigh
+    the start's position, rate, acceleration, the end's acceleration, rate, position."""
     u2, u3, u4, u5 = u * u, u**3, u**4, u**5
     h0 = 1 - 10 * u3 + 15 * u4 - 6 * u5
     h1 = u - 6 * u3 + 8 * u4 - 3 * u5
@@ -36,6 +35,14 @@ def hermite5(u, p0, v0, a0, p1, v1, a1, T):
     h3 = 0.5 * u3 - u4 + 0.5 * u5
     h4 = -4 * u3 + 7 * u4 - 3 * u5
     h5 = 10 * u3 - 15 * u4 + 6 * u5
+    return h0, h1, h2, h3, h4, h5
+
+
+def hermite5(u, p0, v0, a0, p1, v1, a1, T):
+    """Quintic Hermite at ``u`` in [0, 1] over duration T: positions, velocities (per s),
+    accelerations (per s^2) at both ends. Broadcasts over trailing dimensions of p."""
+    u = np.asarray(u)[:, None] if np.ndim(p0) else np.asarray(u)
+    h0, h1, h2, h3, h4, h5 = hermite5_basis(u)
     return h0 * p0 + h1 * T * v0 + h2 * T**2 * a0 + h3 * T**2 * a1 + h4 * T * v1 + h5 * p1
 
 

@@ -41,6 +41,7 @@ from exosim.gait.footsteps import STAIRS, Footstep, FootstepPlan, LegGeometry, p
 from exosim.gait.ik import (  # noqa: F401  (re-exported: the reference's geometry helpers)
     foot_point,
     hermite5,
+    hermite5_basis,
     leg_fk,
     leg_ik,
     leg_reach,
@@ -418,10 +419,8 @@ def _end_rate_blend(u, dv0, dv1, T, tau):
     at both ends and nothing between the first and the last ``tau`` of the swing (the
     quintic Hermite rate bases, compressed into those windows)."""
     u = np.asarray(u)[:, None]
-    s0 = np.clip(u / tau, 0, 1)
-    s1 = np.clip((u - (1 - tau)) / tau, 0, 1)
-    h1 = s0 - 6 * s0**3 + 8 * s0**4 - 3 * s0**5
-    h4 = -4 * s1**3 + 7 * s1**4 - 3 * s1**5
+    h1 = hermite5_basis(np.clip(u / tau, 0, 1))[1]
+    h4 = hermite5_basis(np.clip((u - (1 - tau)) / tau, 0, 1))[4]
     return tau * T * (h1 * dv0 + h4 * dv1)
 
 

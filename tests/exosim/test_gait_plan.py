@@ -90,8 +90,9 @@ def test_no_foot_near_an_edge(route):
     for f in plan.footsteps:
         heel, ball, toe = foot_points(sub.height_m, f.x)
         for xe, ze in edges:
-            for p in (heel, ball, toe):  # distance in the sagittal plane, sole level
-                near = BALL_TO_NOSING if p == ball and f.label == "SD" and xe > ball else MARGIN
+            for name, p in (("heel", heel), ("ball", ball), ("toe", toe)):  # sagittal, sole level
+                descent_ball = name == "ball" and f.label == "SD" and xe > ball
+                near = BALL_TO_NOSING if descent_ball else MARGIN
                 assert np.hypot(p - xe, route.height_at(p) - ze) >= near - 1e-6, (f.index, p)
         edges_x = edges[:, 0]
         if not any(a <= ball <= b for a, b in on_tread):  # level / ramp: no edge under the foot
